@@ -1,0 +1,38 @@
+# Everything a fresh machine needs is installed by `make setup`, which `make demo` and `make test` call.
+PYTHON ?= python3
+VENV := .venv
+PY := $(VENV)/bin/python
+STAMP := $(VENV)/.setup-stamp
+
+.PHONY: setup demo test lint bench model clean
+
+$(STAMP): pyproject.toml
+	test -x $(PY) || $(PYTHON) -m venv $(VENV)
+	$(PY) -m pip install --quiet --upgrade pip
+	# torch first, by exact version, so nothing can pull a CUDA build.
+	$(PY) -m pip install --quiet torch==2.13.0
+	$(PY) -m pip install --quiet -e '.[dev]'
+	touch $(STAMP)
+
+setup: $(STAMP)
+
+demo: setup
+	$(PY) -m groundstation demo
+
+test: setup
+	$(PY) -m ruff check .
+	$(PY) -m pytest -q
+
+lint: setup
+	$(PY) -m ruff check .
+	$(PY) -m ruff format --check .
+
+bench: setup
+	mkdir -p out/bench
+	for b in benchmarks/*.py; do $(PY) $$b --json out/bench/$$(basename $$b .py).json || exit 1; done
+
+model: setup
+	$(PY) -m groundstation make-model
+
+clean:
+	rm -rf $(VENV) out .pytest_cache .ruff_cache

@@ -1,0 +1,1 @@
+"""Bayesian optimisation of the detector's augmentation parameters against landing success."""

@@ -1,0 +1,1 @@
+"""The ground station: launcher, landing campaigns, logs, reports, and the perception tools."""
