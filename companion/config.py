@@ -1,0 +1,132 @@
+"""The companion's one validated, frozen config (``configs/companion.yaml``), section by section.
+
+Every field has a default, bounds and a unit in its description. The command line overrides fields
+through ``load_companion_config(path, overrides)`` with dotted keys (``link.mavlink_url``).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+from pydantic import Field, model_validator
+
+from msgs.config import FrozenConfig, load_config
+
+DEFAULT_CONFIG_PATH = Path(__file__).resolve().parent.parent / "configs" / "companion.yaml"
+
+
+class LinkConfig(FrozenConfig):
+    """MAVLink (MAVSDK) and Zenoh endpoints. Empty strings mean: derive from the instance number."""
+
+    instance: int = Field(0, ge=0, le=9, description="vehicle instance N (sysid N+1, ports 14540+N, 7447+N)")
+    mavlink_url: str = Field("", description="MAVSDK connection URL; '' -> udpin://0.0.0.0:{14540+N}")
+    zenoh_connect: str = Field("", description="Zenoh endpoint to connect to; '' -> tcp/127.0.0.1:{7447+N}")
+    key_prefix: str = Field("", description="Zenoh key prefix; '' -> vtol/{N+1}")
+    mavsdk_system_id: int = Field(0, ge=0, le=255, description="MAVSDK's own sysid; 0 -> the vehicle's sysid")
+    mavsdk_component_id: int = Field(195, ge=1, le=255, description="MAVSDK's own component id (onboard)")
+    connect_timeout_s: float = Field(30.0, gt=0, le=600, description="wait for the first autopilot [s]")
+    telemetry_rate_hz: float = Field(50.0, gt=0, le=200, description="requested attitude/position rate [Hz]")
+    pose_wait_s: float = Field(0.25, ge=0, le=2, description="max wait for telemetry at a frame's stamp [s]")
+
+
+class CameraConfig(FrozenConfig):
+    """Camera source. ``source``: 'zenoh' or 'opencv:DEVICE_FILE_OR_URL'. Intrinsics are for OpenCV only."""
+
+    source: str = Field("zenoh", description="'zenoh' or 'opencv:<device index | file | URL>'")
+    stale_after_s: float = Field(0.5, gt=0, le=10, description="no frame for this long -> camera stale [s]")
+    max_payload_bytes: int = Field(
+        8 * 1024 * 1024, ge=1024, description="larger payloads are dropped [bytes]"
+    )
+    fov_deg: float = Field(
+        90.0, gt=1, lt=179, description="OpenCV: horizontal field of view if fx unset [deg]"
+    )
+    fx_px: float = Field(0.0, ge=0, description="OpenCV: focal length x; 0 -> from fov_deg [px]")
+    fy_px: float = Field(0.0, ge=0, description="OpenCV: focal length y; 0 -> equal to fx [px]")
+    cx_px: float = Field(-1.0, description="OpenCV: principal point x; < 0 -> image centre [px]")
+    cy_px: float = Field(-1.0, description="OpenCV: principal point y; < 0 -> image centre [px]")
+
+
+class DetectorConfig(FrozenConfig):
+    model_path: str = Field("models/helipad.pt", description="checkpoint (.pt) or ensemble directory")
+    min_confidence: float = Field(0.25, ge=0, le=1, description="detections below this are ignored")
+
+
+class TrackerConfig(FrozenConfig):
+    """SORT parameters (paper: max_age 10, min_hits 3, IoU 0.3)."""
+
+    max_age: int = Field(10, ge=1, le=1000, description="frames a track survives without a match")
+    min_hits: int = Field(3, ge=1, le=100, description="matches before a track is confirmed")
+    iou_threshold: float = Field(0.3, gt=0, lt=1, description="minimum IoU for an assignment")
+
+
+class PidAxisConfig(FrozenConfig):
+    kp: float = Field(0.3, ge=0, description="proportional gain [1/s]")
+    ki: float = Field(0.0, ge=0, description="integral gain [1/s^2]")
+    kd: float = Field(0.0, ge=0, description="derivative gain [-]")
+    integral_limit_m_s: float = Field(0.5, ge=0, description="anti-windup clamp on the I term [m/s]")
+    derivative_tau_s: float = Field(0.3, gt=0, description="first-order filter on the derivative [s]")
+
+
+class ControlConfig(FrozenConfig):
+    """Landing controller: box error -> NED velocity. Heights are above the pad (ground)."""
+
+    horizontal: PidAxisConfig = PidAxisConfig(kp=0.4, ki=0.02, kd=0.1)
+    vertical: PidAxisConfig = PidAxisConfig(kp=0.3, ki=0.0, kd=0.0)
+    max_horizontal_speed_m_s: float = Field(1.0, gt=0, le=20, description="clip on |v_xy| command [m/s]")
+    max_descent_speed_m_s: float = Field(1.0, gt=0, le=10, description="clip on the down command [m/s]")
+    max_climb_speed_m_s: float = Field(1.0, gt=0, le=10, description="clip on the up command [m/s]")
+    max_accel_m_s2: float = Field(1.0, gt=0, le=20, description="rate limit on the command [m/s^2]")
+    align_cone_deg: float = Field(10.0, gt=0, lt=80, description="descend only within this cone [deg]")
+    target_box_frac: float = Field(0.5, gt=0, le=1, description="target box width / image width at hand-over")
+    handover_size_ratio: float = Field(0.9, gt=0, le=1, description="box size / target size that hands over")
+    final_descent_speed_m_s: float = Field(0.7, gt=0, le=5, description="final descent rate [m/s]")
+    final_min_height_m: float = Field(3.0, ge=0, le=100, description="no final phase above this height [m]")
+    touchdown_range_m: float = Field(0.6, ge=0, le=20, description="rangefinder reading at touchdown [m]")
+    border_margin_px: float = Field(
+        3.0, ge=0, description="a box this near the edge overflows the frame [px]"
+    )
+
+
+class MissionConfig(FrozenConfig):
+    auto_land: bool = Field(False, description="start landing as soon as the vehicle holds in the air")
+    takeoff_height_m: float = Field(
+        30.0, gt=1, le=500, description="take-off height if started on ground [m]"
+    )
+    acquire_hold_s: float = Field(
+        2.0, ge=0, le=60, description="hold this long before climbing to search [s]"
+    )
+    search_climb_m_s: float = Field(1.0, gt=0, le=10, description="climb rate while searching [m/s]")
+    max_search_height_m: float = Field(120.0, gt=1, le=1000, description="stop climbing here [m]")
+    lost_after_s: float = Field(1.0, gt=0, le=30, description="no confirmed target for this long -> lost [s]")
+    landed_disarm_wait_s: float = Field(
+        5.0, gt=0, le=60, description="disarm if still armed after landing [s]"
+    )
+
+
+class StatusConfig(FrozenConfig):
+    rate_hz: float = Field(10.0, gt=0, le=100, description="companion/status publish rate [Hz]")
+
+
+class CompanionConfig(FrozenConfig):
+    link: LinkConfig = LinkConfig()
+    camera: CameraConfig = CameraConfig()
+    detector: DetectorConfig = DetectorConfig()
+    tracker: TrackerConfig = TrackerConfig()
+    control: ControlConfig = ControlConfig()
+    mission: MissionConfig = MissionConfig()
+    status: StatusConfig = StatusConfig()
+
+    @model_validator(mode="after")
+    def _check_camera_source(self) -> CompanionConfig:
+        src = self.camera.source
+        if src != "zenoh" and not (src.startswith("opencv:") and len(src) > len("opencv:")):
+            raise ValueError(f"camera.source must be 'zenoh' or 'opencv:<src>', got {src!r}")
+        return self
+
+
+def load_companion_config(
+    path: str | Path | None = DEFAULT_CONFIG_PATH, overrides: dict[str, Any] | None = None
+) -> CompanionConfig:
+    """Load and validate; ``overrides`` are dotted keys, None values are ignored."""
+    return load_config(CompanionConfig, path, overrides)
