@@ -1,0 +1,47 @@
+# Landing campaigns (python -m groundstation campaign). Units in the names; positions NED relative
+# to the pad centre. Command-line flags and --set KEY=VALUE override any field.
+trials: 10
+condition: day
+seed: 0
+workers: 1
+clock: lockstep            # realtime | lockstep (lockstep: faster than real time and bit-reproducible)
+model: models/helipad.pt
+out_dir: out/campaign
+first_instance: 0          # worker k runs instance first_instance+k (keys vtol/{instance+1}); ports are always free ones
+progress: true
+
+start:                     # the paper: uniform within +-40 m of the pad and 20-120 m above it
+  half_range_xy_m: 40.0
+  height_min_m: 20.0
+  height_max_m: 120.0
+  yaw_deg: 0.0
+  yaw_half_range_deg: 0.0
+
+scoring:                   # success iff within 4 m horizontally and 1 m vertically at the end
+  success_radius_xy_m: 4.0
+  success_tol_z_m: 1.0
+  rest_height_m: 0.0       # truth height above ground when standing on the gear
+  contact_margin_m: 0.05
+  crash_speed_m_s: 3.0
+  crash_tilt_deg: 60.0
+
+trial:
+  timeout_sim_s: 150.0
+  hung_wall_s: 60.0
+  control_timeout_s: 10.0
+  ready_timeout_s: 180.0
+
+probe:                     # the paper's detection confidence from the extreme start
+  enabled: true
+  start_ned_m: [40.0, 40.0, -120.0]
+  duration_sim_s: 3.0
+
+processes:
+  sitl_config: null
+  companion_config: null
+  staging_ned_m: [0.0, 0.0, -30.0]
+  no_camera: false
+  restart_companion_each_trial: false
+  stop_timeout_s: 5.0
+  extra_sitl_args: []
+  extra_companion_args: []

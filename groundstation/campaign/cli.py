@@ -1,0 +1,84 @@
+"""``python -m groundstation campaign``: run a landing campaign, print the table, write the report.
+
+Exit code 0 when the campaign finished (whatever its success rate), 1 on a config error, 130 when
+interrupted (the partial report is still written).
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import sys
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from groundstation.campaign.config import CampaignConfig, load_campaign_config
+from groundstation.campaign.progress import CampaignProgress, print_summary
+from msgs.config import ConfigError
+
+log = logging.getLogger(__name__)
+
+
+def build_parser(prog: str = "python -m groundstation campaign") -> argparse.ArgumentParser:
+    ap = argparse.ArgumentParser(prog=prog, description="Landing campaign scored from ground truth.")
+    ap.add_argument("--config", help="campaign YAML (default configs/campaign.yaml)")
+    ap.add_argument("--trials", type=int)
+    ap.add_argument("--condition")
+    ap.add_argument("--seed", type=int)
+    ap.add_argument("--model", help="detector checkpoint for the companion")
+    ap.add_argument("--workers", type=int, help="parallel SITL+companion pairs")
+    ap.add_argument("--clock", choices=["realtime", "lockstep"])
+    ap.add_argument("--out", dest="out_dir", help="folder for logs, truth CSVs, .tlogs, plots")
+    ap.add_argument("--report", help="report JSON (default OUT/report.json)")
+    ap.add_argument("--no-progress", action="store_true", help="log lines instead of a live display")
+    ap.add_argument(
+        "--set", action="append", default=[], metavar="KEY=VALUE",
+        help="override any config field, dotted, YAML value (e.g. trial.timeout_sim_s=60)",
+    )
+    ap.add_argument("-v", "--verbose", action="store_true")
+    return ap
+
+
+def overrides_from_args(args: argparse.Namespace) -> dict[str, Any]:
+    over: dict[str, Any] = {
+        k: getattr(args, k) for k in ("trials", "condition", "seed", "model", "workers", "clock", "out_dir")
+    }
+    if args.no_progress:
+        over["progress"] = False
+    for item in args.set:
+        key, sep, value = item.partition("=")
+        if not sep or not key:
+            raise ConfigError(f"--set {item!r}: expected KEY=VALUE")
+        over[key.strip()] = yaml.safe_load(value)
+    return over
+
+
+def run(cfg: CampaignConfig, report_path: Path) -> int:
+    from groundstation.campaign.runner import run_campaign
+
+    with CampaignProgress(cfg) as progress:
+        try:
+            report = run_campaign(cfg, report_path, on_result=progress.update)
+        except KeyboardInterrupt:
+            progress.close()
+            print(f"interrupted: partial report in {report_path}", file=sys.stderr)
+            return 130
+    print_summary(report, report_path)
+    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING, format="%(levelname)s %(name)s: %(message)s")
+    try:
+        cfg = load_campaign_config(args.config, overrides_from_args(args))
+    except ConfigError as exc:
+        print(f"campaign: {exc}", file=sys.stderr)
+        return 1
+    if not Path(cfg.model).exists():
+        print(f"campaign: model not found: {cfg.model}", file=sys.stderr)
+        return 1
+    report_path = Path(args.report) if args.report else Path(cfg.out_dir) / "report.json"
+    return run(cfg, report_path)

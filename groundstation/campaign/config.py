@@ -1,0 +1,116 @@
+"""The campaign config (``configs/campaign.yaml``): start ranges, scoring, timeouts, processes.
+
+Every field has a default, bounds and a unit; ``load_campaign_config`` applies command-line overrides
+as dotted keys and names the bad field on error. Positions are local NED relative to the pad centre.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+from pydantic import Field, model_validator
+
+from msgs import ClockMode
+from msgs.config import FrozenConfig, load_config
+
+REPO_ROOT = Path(__file__).resolve().parents[2]
+DEFAULT_CONFIG_PATH = REPO_ROOT / "configs" / "campaign.yaml"
+
+
+class StartConfig(FrozenConfig):
+    """Where trials start: uniform in a box above the pad (the paper: +-40 m, 20-120 m up)."""
+
+    half_range_xy_m: float = Field(40.0, ge=0.0, le=500.0, description="north/east half range about the pad, m")
+    height_min_m: float = Field(20.0, ge=1.0, le=1000.0, description="lowest start height above the pad, m")
+    height_max_m: float = Field(120.0, ge=1.0, le=1000.0, description="highest start height above the pad, m")
+    yaw_deg: float = Field(0.0, ge=-180.0, le=180.0, description="nominal start heading, deg")
+    yaw_half_range_deg: float = Field(0.0, ge=0.0, le=180.0, description="uniform heading spread about yaw_deg, deg")
+
+    @model_validator(mode="after")
+    def _heights_ordered(self) -> StartConfig:
+        if self.height_max_m < self.height_min_m:
+            raise ValueError(f"height_max_m={self.height_max_m} is below height_min_m={self.height_min_m}")
+        return self
+
+
+class ScoringConfig(FrozenConfig):
+    """Success iff within these of the pad at the end (the paper: 4 m horizontally, 1 m vertically)."""
+
+    success_radius_xy_m: float = Field(4.0, gt=0.0, le=100.0, description="horizontal success radius, m")
+    success_tol_z_m: float = Field(1.0, gt=0.0, le=100.0, description="vertical success tolerance, m")
+    rest_height_m: float = Field(
+        0.0, ge=0.0, le=10.0,
+        description="height of the truth position above the ground when resting on the gear, m; "
+        "subtracted so that a vehicle standing on the pad has zero vertical error",
+    )
+    contact_margin_m: float = Field(0.05, ge=0.0, le=2.0, description="height above rest counted as touchdown, m")
+    crash_speed_m_s: float = Field(3.0, gt=0.0, le=50.0, description="touchdown speed counted as a crash, m/s")
+    crash_tilt_deg: float = Field(60.0, gt=0.0, le=180.0, description="tilt counted as a crash (loss of control), deg")
+
+
+class TrialConfig(FrozenConfig):
+    """Per-trial limits. Sim-time limits use truth time; wall-time limits catch hung children."""
+
+    timeout_sim_s: float = Field(150.0, gt=0.0, le=3600.0, description="trial timeout in sim time, s")
+    hung_wall_s: float = Field(60.0, gt=0.0, le=3600.0, description="no sim-time progress for this long: hung, s")
+    control_timeout_s: float = Field(10.0, gt=0.0, le=600.0, description="wait for a sim/control or command reply, s")
+    ready_timeout_s: float = Field(180.0, gt=0.0, le=3600.0, description="wait for a started child to be ready, s")
+    companion_ready_phases: tuple[str, ...] = Field(
+        ("hold", "done", "aborted", "failsafe_hold"), description="companion phases in which it accepts 'land'"
+    )
+
+
+class ProbeConfig(FrozenConfig):
+    """The paper's confidence metric: detector confidence seen from the extreme start."""
+
+    enabled: bool = Field(True, description="run the probe after the trials")
+    start_ned_m: tuple[float, float, float] = Field((40.0, 40.0, -120.0), description="probe position NED, m")
+    duration_sim_s: float = Field(3.0, gt=0.0, le=60.0, description="sim time over which confidence is read, s")
+
+
+class ProcessConfig(FrozenConfig):
+    """How the children are started. Config paths None: each process's own default."""
+
+    sitl_config: str | None = Field(None, description="--config for python -m sitl")
+    companion_config: str | None = Field(None, description="--config for python -m companion")
+    staging_ned_m: tuple[float, float, float] = Field(
+        (0.0, 0.0, -30.0), description="where the SITL spawns before the first reset, NED m"
+    )
+    no_camera: bool = Field(False, description="start the SITL without its camera (no vision landing possible)")
+    restart_companion_each_trial: bool = Field(
+        False, description="start a fresh companion per trial (costs its start-up time, removes carried state)"
+    )
+    stop_timeout_s: float = Field(5.0, gt=0.0, le=60.0, description="SIGTERM grace before SIGKILL, s")
+    extra_sitl_args: tuple[str, ...] = Field((), description="extra command-line arguments for the SITL")
+    extra_companion_args: tuple[str, ...] = Field((), description="extra command-line arguments for the companion")
+
+
+class CampaignConfig(FrozenConfig):
+    trials: int = Field(10, ge=1, le=10000, description="number of trials")
+    condition: str = Field("day", min_length=1, description="weather/lighting condition name")
+    seed: int = Field(0, ge=0, le=2**31 - 1, description="campaign seed: starts and per-trial sim seeds")
+    workers: int = Field(1, ge=1, le=10, description="independent SITL+companion pairs")
+    clock: ClockMode = Field(ClockMode.LOCKSTEP, description="SITL clock")
+    model: str = Field("models/helipad.pt", min_length=1, description="detector checkpoint for the companion")
+    out_dir: str = Field("out/campaign", min_length=1, description="logs, plots and report go here")
+    first_instance: int = Field(0, ge=0, le=9, description="instance number of worker 0 (vtol/{N+1})")
+    progress: bool = Field(True, description="show a live progress display")
+    start: StartConfig = StartConfig()
+    scoring: ScoringConfig = ScoringConfig()
+    trial: TrialConfig = TrialConfig()
+    probe: ProbeConfig = ProbeConfig()
+    processes: ProcessConfig = ProcessConfig()
+
+    @model_validator(mode="after")
+    def _instances_fit(self) -> CampaignConfig:
+        if self.first_instance + self.workers > 10:
+            raise ValueError(f"first_instance={self.first_instance} + workers={self.workers} exceeds 10 instances")
+        return self
+
+
+def load_campaign_config(path: str | Path | None = None, overrides: dict[str, Any] | None = None) -> CampaignConfig:
+    """Load the campaign YAML (default ``configs/campaign.yaml`` when it exists) with dotted overrides."""
+    if path is None and DEFAULT_CONFIG_PATH.is_file():
+        path = DEFAULT_CONFIG_PATH
+    return load_config(CampaignConfig, path, overrides)

@@ -1,0 +1,143 @@
+"""One SITL + companion pair on its own instance: ports, processes, the GCS link and the Zenoh link.
+
+Every pair gets fresh free ports (never the fixed defaults), so pairs and test runs can share a
+machine. Start order: the GCS listener first (so no telemetry is lost), the SITL (ready when it
+prints ``SITL READY``), the Zenoh link, then the companion (ready when its status shows a phase in
+which it accepts ``land``). The SITL is spawned hovering at a staging point; each trial resets it.
+"""
+
+from __future__ import annotations
+
+import logging
+import socket
+import sys
+import time
+from pathlib import Path
+
+from groundstation.campaign.config import CampaignConfig
+from groundstation.campaign.link import VehicleLink
+from groundstation.procs import Child, ChildError, free_port, free_ports
+from groundstation.tlog import GcsLink
+from msgs import Keys, instance_ports
+
+log = logging.getLogger(__name__)
+
+SITL_READY_LINE = "SITL READY"
+
+
+class Pair:
+    def __init__(self, cfg: CampaignConfig, worker: int, out_dir: Path, model: str):
+        self.cfg = cfg
+        self.worker = worker
+        self.instance = cfg.first_instance + worker
+        self.keys = Keys.for_vehicle(instance_ports(self.instance).sysid)
+        self.out_dir = out_dir
+        self.model = model
+        self.sitl: Child | None = None
+        self.companion: Child | None = None
+        self.gcs: GcsLink | None = None
+        self.link: VehicleLink | None = None
+        self.starts = 0
+        self.companion_starts = 0
+        self.offboard_port = self.zenoh_port = 0
+
+    # --- start -----------------------------------------------------------------------------------
+    def start(self) -> None:
+        """Start everything; ChildError (after stopping what did start) if a child is not ready."""
+        self.stop()
+        self.starts += 1
+        try:
+            self._start_sitl()
+            self.start_companion()
+        except BaseException:
+            self.stop()
+            raise
+
+    def _log_path(self, name: str) -> Path:
+        return self.out_dir / "logs" / f"worker{self.worker}_{name}.log"
+
+    def _start_sitl(self) -> None:
+        cfg, pc = self.cfg, self.cfg.processes
+        self.offboard_port, self.zenoh_port = free_ports(2)
+        gcs_port = free_port(socket.SOCK_DGRAM)
+        self.gcs = GcsLink(gcs_port)
+        n, e, d = pc.staging_ned_m
+        argv = [
+            sys.executable, "-m", "sitl", "--instance", str(self.instance), "--clock", cfg.clock.value,
+            "--offboard-port", str(self.offboard_port), "--gcs-port", str(gcs_port),
+            "--zenoh-port", str(self.zenoh_port), "--condition", cfg.condition, "--seed", str(cfg.seed),
+            "--start-ned", repr(n), repr(e), repr(d), "--yaw-deg", repr(cfg.start.yaw_deg),
+        ]
+        if pc.sitl_config:
+            argv += ["--config", pc.sitl_config]
+        if pc.no_camera:
+            argv.append("--no-camera")
+        argv += list(pc.extra_sitl_args)
+        self.sitl = Child(f"sitl{self.worker}", argv, self._log_path("sitl"))
+        self.sitl.wait_ready(SITL_READY_LINE, cfg.trial.ready_timeout_s)
+        self.link = VehicleLink(self.keys, f"tcp/127.0.0.1:{self.zenoh_port}", cfg.trial.control_timeout_s)
+
+    def start_companion(self) -> None:
+        """(Re)start the companion alone and wait until it accepts ``land``."""
+        pc = self.cfg.processes
+        if self.companion is not None:
+            self.companion.stop(pc.stop_timeout_s)
+        self.companion_starts += 1
+        argv = [
+            sys.executable, "-m", "companion", "--instance", str(self.instance),
+            "--mavlink", f"udpin://127.0.0.1:{self.offboard_port}",
+            "--zenoh-connect", f"tcp/127.0.0.1:{self.zenoh_port}", "--model", self.model,
+        ]
+        if pc.companion_config:
+            argv += ["--config", pc.companion_config]
+        argv += list(pc.extra_companion_args)
+        self.companion = Child(f"companion{self.worker}", argv, self._log_path("companion"))
+        self.companion.wait_ready(self.companion_ready, self.cfg.trial.ready_timeout_s)
+
+    def companion_ready(self) -> bool:
+        st = self.link.status if self.link else None
+        return st is not None and st.phase.value in self.cfg.trial.companion_ready_phases
+
+    # --- health ------------------------------------------------------------------------------------
+    def dead_child(self) -> str | None:
+        """Why a child is gone, or None while both run."""
+        for child in (self.sitl, self.companion):
+            if child is None:
+                return "pair not started"
+            if not child.alive():
+                return child.exit_reason()
+        return None
+
+    def wait_companion_ready(self, timeout_s: float) -> None:
+        deadline = time.monotonic() + timeout_s
+        while not self.companion_ready():
+            dead = self.dead_child()
+            if dead:
+                raise ChildError(dead)
+            if time.monotonic() > deadline:
+                st = self.link.status if self.link else None
+                phase = st.phase.value if st else "no status"
+                raise ChildError(f"companion not ready for 'land' after {timeout_s:.0f} s (phase: {phase})")
+            time.sleep(0.02)
+
+    # --- stop ----------------------------------------------------------------------------------------
+    def kill(self) -> None:
+        """Kill both children at once (Ctrl-C path; safe from any thread)."""
+        for child in (self.companion, self.sitl):
+            if child is not None:
+                child.kill()
+
+    def stop(self) -> None:
+        grace = self.cfg.processes.stop_timeout_s
+        if self.companion is not None:
+            self.companion.stop(grace)
+            self.companion = None
+        if self.link is not None:
+            self.link.close()
+            self.link = None
+        if self.sitl is not None:
+            self.sitl.stop(grace)
+            self.sitl = None
+        if self.gcs is not None:
+            self.gcs.close()
+            self.gcs = None

@@ -1,0 +1,116 @@
+"""Trial rows and the campaign report (JSON), written atomically after every trial.
+
+The report is valid at every moment: an interrupted or killed campaign leaves the rows finished so
+far, ``complete: false`` and the indices that never finished. Only ``wall_time_s`` fields and
+``speedup`` depend on the wall clock; everything else replays bit for bit from the seed in lockstep.
+Paths inside the report are relative to the report's ``out`` folder so that two runs compare equal.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+from collections.abc import Sequence
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Any
+
+from groundstation.campaign.config import CampaignConfig
+from groundstation.campaign.scoring import mean_std, wilson_interval
+
+SCHEMA = "vtol-campaign-report/1"
+
+
+@dataclass(frozen=True)
+class TrialResult:
+    index: int
+    sim_seed: int
+    start_ned_m: tuple[float, float, float]
+    yaw_deg: float
+    outcome: str
+    success: bool
+    reason: str | None
+    final_pos_ned_m: tuple[float, float, float] | None
+    final_error_xy_m: float | None
+    final_error_z_m: float | None
+    touchdown_speed_m_s: float | None
+    max_tilt_deg: float | None
+    duration_s: float  # sim time from the land command to the end of the trial
+    wall_time_s: float
+    worker: int
+    truth_csv: str | None
+    tlog: str | None
+
+    def row(self) -> dict[str, Any]:
+        return asdict(self)
+
+
+def file_sha256(path: str | Path) -> str | None:
+    """SHA-256 of a file, or of a directory's files (names and contents, sorted); None if missing."""
+    p = Path(path)
+    if not p.exists():
+        return None
+    h = hashlib.sha256()
+    files = sorted(q for q in p.rglob("*") if q.is_file()) if p.is_dir() else [p]
+    for q in files:
+        h.update(str(q.relative_to(p) if p.is_dir() else q.name).encode())
+        h.update(q.read_bytes())
+    return h.hexdigest()
+
+
+def build_report(
+    cfg: CampaignConfig,
+    results: Sequence[TrialResult],
+    wall_time_s: float,
+    complete: bool,
+    model_sha256: str | None,
+    probe: dict[str, Any] | None = None,
+    plots: dict[str, str] | None = None,
+) -> dict[str, Any]:
+    rows = sorted(results, key=lambda r: r.index)
+    n = len(rows)
+    n_ok = sum(r.success for r in rows)
+    sim_time_s = float(sum(r.duration_s for r in rows))
+    done = {r.index for r in rows}
+    outcomes: dict[str, int] = {}
+    for r in rows:
+        outcomes[r.outcome] = outcomes.get(r.outcome, 0) + 1
+    return {
+        "schema": SCHEMA,
+        "complete": complete,
+        "condition": cfg.condition,
+        "seed": cfg.seed,
+        "clock": cfg.clock.value,
+        "model": cfg.model,
+        "model_sha256": model_sha256,
+        "workers": cfg.workers,
+        "trials_requested": cfg.trials,
+        "trials_done": n,
+        "unfinished_trials": [i for i in range(cfg.trials) if i not in done],
+        "successes": n_ok,
+        "success_rate": (n_ok / n) if n else 0.0,
+        "ci95": list(wilson_interval(n_ok, n)),
+        "outcomes": dict(sorted(outcomes.items())),
+        "final_error_xy_m": mean_std([r.final_error_xy_m for r in rows]),
+        "final_error_z_m": mean_std([r.final_error_z_m for r in rows]),
+        "touchdown_speed_m_s": mean_std([r.touchdown_speed_m_s for r in rows]),
+        "extreme_start_confidence": probe,
+        "success_radius_xy_m": cfg.scoring.success_radius_xy_m,
+        "success_tol_z_m": cfg.scoring.success_tol_z_m,
+        "timeout_sim_s": cfg.trial.timeout_sim_s,
+        "sim_time_s": sim_time_s,
+        "wall_time_s": wall_time_s,
+        "speedup": (sim_time_s / wall_time_s) if wall_time_s > 0 else 0.0,
+        "plots": plots or {},
+        "trials": [r.row() for r in rows],
+    }
+
+
+def write_report(path: str | Path, report: dict[str, Any]) -> None:
+    """Write the JSON to a temporary file and rename it over ``path``, so a reader never sees half."""
+    p = Path(path)
+    p.parent.mkdir(parents=True, exist_ok=True)
+    tmp = p.with_name(f".{p.name}.tmp{os.getpid()}")
+    tmp.write_text(json.dumps(report, indent=2, allow_nan=False) + "\n")
+    os.replace(tmp, p)

@@ -1,0 +1,189 @@
+"""One landing trial on a running pair, and the detection-confidence probe.
+
+Sequence (chosen so that a trial in lockstep replays to the bit whatever ran before it on the pair):
+pause the sim, reset it to the trial's start, condition and seed, wait until the companion accepts
+``land``, command ``land``, resume, then watch truth until the monitor says the trial is over. Every
+failure becomes a result with an outcome and a reason: nothing is dropped. A result whose outcome
+is CHILD_EXITED, HUNG or ERROR marks the pair for a restart.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import queue
+import threading
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from groundstation.campaign.config import CampaignConfig
+from groundstation.campaign.link import LinkError
+from groundstation.campaign.monitor import CSV_HEADER, Outcome, TrialMonitor
+from groundstation.campaign.pair import Pair
+from groundstation.campaign.report import TrialResult
+from groundstation.campaign.scoring import final_error, is_success
+from groundstation.campaign.starts import TrialStart
+from groundstation.procs import ChildError
+from msgs import SimOp, SimTruth
+from msgs.companion import CompanionOp
+from msgs.sim import SimControlRequest
+
+log = logging.getLogger(__name__)
+
+RESTART_OUTCOMES = frozenset({Outcome.CHILD_EXITED, Outcome.HUNG, Outcome.ERROR})
+START_MATCH_M = 0.5  # the first truth sample of a trial must be this close to the requested start
+
+
+class Interrupted(Exception):
+    """The campaign is stopping (Ctrl-C or SIGTERM)."""
+
+
+@dataclass
+class TrialPaths:
+    truth_csv: Path
+    tlog: Path
+
+
+def _control(pair: Pair, req: SimControlRequest) -> dict[str, Any]:
+    assert pair.link is not None
+    rep = pair.link.sim_control(req)
+    if not rep.ok:
+        raise LinkError(f"sim/control {req.op.value} refused: {rep.error}")
+    return rep.data
+
+
+def prepare(pair: Pair, start: TrialStart, condition: str, cfg: CampaignConfig) -> None:
+    """Pause, reset to the start, wait for the companion, command land, resume (see module doc)."""
+    assert pair.link is not None
+    if cfg.processes.restart_companion_each_trial:
+        pair.start_companion()
+    _control(pair, SimControlRequest(op=SimOp.PAUSE))
+    _control(
+        pair,
+        SimControlRequest(
+            op=SimOp.RESET, start_ned_m=start.start_ned_m, yaw_deg=start.yaw_deg,
+            condition=condition, seed=start.sim_seed,
+        ),
+    )
+    pair.link.drain_truth()
+    pair.wait_companion_ready(cfg.trial.ready_timeout_s)
+    rep = pair.link.companion_command(CompanionOp.LAND)
+    if not rep.ok:
+        raise LinkError(f"companion refused 'land': {rep.error}")
+    _control(pair, SimControlRequest(op=SimOp.RESUME))
+
+
+def _near_start(s: SimTruth, start: TrialStart) -> bool:
+    d = [s.pos_ned_m[i] - s.pad_ned_m[i] - start.start_ned_m[i] for i in range(3)]
+    return math.sqrt(sum(x * x for x in d)) <= START_MATCH_M
+
+
+def watch(pair: Pair, start: TrialStart, mon: TrialMonitor, cfg: CampaignConfig, stop: threading.Event) -> Outcome:
+    """Feed truth to the monitor until the trial ends; a dead or silent child ends it too."""
+    assert pair.link is not None
+    started = False
+    last_progress = time.monotonic()
+    last_t = -math.inf
+    while True:
+        if stop.is_set():
+            raise Interrupted
+        dead = pair.dead_child()
+        if dead:
+            mon.reason = dead
+            return Outcome.CHILD_EXITED
+        try:
+            s = pair.link.truth.get(timeout=0.1)
+        except queue.Empty:
+            s = None
+        now = time.monotonic()
+        if s is not None and not started and _near_start(s, start):
+            started = True
+        if s is not None and started:
+            if s.t_s > last_t:
+                last_t, last_progress = s.t_s, now
+            outcome = mon.update(s)
+            if outcome is not None:
+                return outcome
+        if now - last_progress > cfg.trial.hung_wall_s:
+            what = "no truth sample near the start" if not started else "sim time stopped advancing"
+            mon.reason = f"{what} for {cfg.trial.hung_wall_s:.0f} s of wall time"
+            return Outcome.HUNG
+
+
+def run_trial(
+    pair: Pair, start: TrialStart, cfg: CampaignConfig, paths: TrialPaths, stop: threading.Event, rel_to: Path
+) -> TrialResult:
+    """Run one trial on ``pair`` and score it; never raises except Interrupted."""
+    wall0 = time.monotonic()
+    mon = TrialMonitor(cfg.scoring, cfg.trial.timeout_sim_s)
+    if pair.gcs is not None:
+        pair.gcs.rotate(paths.tlog)
+    try:
+        prepare(pair, start, cfg.condition, cfg)
+        outcome = watch(pair, start, mon, cfg, stop)
+    except ChildError as exc:
+        outcome, mon.reason = (Outcome.CHILD_EXITED if pair.dead_child() else Outcome.HUNG), str(exc)
+    except LinkError as exc:
+        dead = pair.dead_child()
+        outcome, mon.reason = (Outcome.CHILD_EXITED, dead) if dead else (Outcome.ERROR, str(exc))
+    finally:
+        if pair.gcs is not None:
+            pair.gcs.rotate(None)
+        paths.truth_csv.parent.mkdir(parents=True, exist_ok=True)
+        paths.truth_csv.write_text("\n".join([CSV_HEADER, *mon.rows]) + "\n")
+    return _result(start, outcome, mon, cfg, paths, pair.worker, time.monotonic() - wall0, rel_to)
+
+
+def _result(
+    start: TrialStart, outcome: Outcome, mon: TrialMonitor, cfg: CampaignConfig, paths: TrialPaths,
+    worker: int, wall_s: float, rel_to: Path,
+) -> TrialResult:
+    last = mon.last
+    err = final_error(last.pos_ned_m, last.pad_ned_m, cfg.scoring) if last is not None else None
+    ok = err is not None and outcome not in RESTART_OUTCOMES and outcome != Outcome.CRASHED and is_success(err, cfg.scoring)
+    rel_pos = None
+    if last is not None:
+        rel_pos = tuple(float(last.pos_ned_m[i] - last.pad_ned_m[i]) for i in range(3))
+    reason = mon.reason
+    if reason is None and outcome == Outcome.LANDED and not ok and err is not None:
+        reason = f"landed {err.xy_m:.2f} m from the pad centre, {err.z_m:+.2f} m above it"
+    return TrialResult(
+        index=start.index, sim_seed=start.sim_seed, start_ned_m=start.start_ned_m, yaw_deg=start.yaw_deg,
+        outcome=outcome.value, success=ok, reason=reason, final_pos_ned_m=rel_pos,  # type: ignore[arg-type]
+        final_error_xy_m=None if err is None else err.xy_m, final_error_z_m=None if err is None else err.z_m,
+        touchdown_speed_m_s=mon.touchdown_speed_m_s, max_tilt_deg=mon.max_tilt_deg if last else None,
+        duration_s=mon.duration_s, wall_time_s=wall_s, worker=worker,
+        truth_csv=str(paths.truth_csv.relative_to(rel_to)), tlog=str(paths.tlog.relative_to(rel_to)),
+    )
+
+
+def probe_confidence(pair: Pair, cfg: CampaignConfig, stop: threading.Event) -> dict[str, Any]:
+    """Detector confidence from the extreme start: command land there and read companion/status
+    over the first ``duration_sim_s`` of sim time (the vehicle has barely moved by then)."""
+    assert pair.link is not None
+    p = cfg.probe
+    start = TrialStart(index=-1, start_ned_m=p.start_ned_m, yaw_deg=cfg.start.yaw_deg, sim_seed=cfg.seed)
+    pair.link.start_status_log()
+    prepare(pair, start, cfg.condition, cfg)
+    t0: float | None = None
+    deadline = time.monotonic() + cfg.trial.hung_wall_s
+    while time.monotonic() < deadline and not stop.is_set():
+        try:
+            s = pair.link.truth.get(timeout=0.1)
+        except queue.Empty:
+            continue
+        if t0 is None and _near_start(s, start):
+            t0 = s.t_s
+        if t0 is not None and s.t_s - t0 >= p.duration_sim_s:
+            break
+    statuses = pair.link.take_status_log()
+    confs = [st.confidence if st.confidence is not None else 0.0 for st in statuses]
+    return {
+        "start_ned_m": list(p.start_ned_m),
+        "max": max(confs) if confs else 0.0,
+        "mean": (sum(confs) / len(confs)) if confs else 0.0,
+        "n_status": len(confs),
+        "duration_sim_s": p.duration_sim_s,
+    }
