@@ -41,7 +41,7 @@ processes:
   companion_config: null
   staging_ned_m: [0.0, 0.0, -30.0]
   no_camera: false
-  restart_companion_each_trial: false
+  restart_companion_each_trial: true   # no companion state carries between trials (determinism)
   stop_timeout_s: 5.0
   extra_sitl_args: []
   extra_companion_args: []

@@ -53,7 +53,7 @@ def launch(cfg: CampaignConfig, start: TrialStart, report_path: Path, stop: thre
     pair = Pair(cfg, 0, out, model)
     wall0 = time.monotonic()
     try:
-        pair.start()
+        pair.start(with_companion=not cfg.processes.restart_companion_each_trial)
         res = run_trial(pair, start, cfg, TrialPaths(out / "truth.csv", out / "gcs.tlog"), stop, out)
     finally:
         pair.stop()

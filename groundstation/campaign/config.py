@@ -79,7 +79,8 @@ class ProcessConfig(FrozenConfig):
     )
     no_camera: bool = Field(False, description="start the SITL without its camera (no vision landing possible)")
     restart_companion_each_trial: bool = Field(
-        False, description="start a fresh companion per trial (costs its start-up time, removes carried state)"
+        True, description="start a fresh companion per trial: costs its start-up time, but no tracker or "
+        "controller state carries over, so a trial replays alike on any worker after any other trial",
     )
     stop_timeout_s: float = Field(5.0, gt=0.0, le=60.0, description="SIGTERM grace before SIGKILL, s")
     extra_sitl_args: tuple[str, ...] = Field((), description="extra command-line arguments for the SITL")

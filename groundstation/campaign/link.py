@@ -80,6 +80,10 @@ class VehicleLink:
         with self._lock:
             return self._status
 
+    def clear_status(self) -> None:
+        with self._lock:
+            self._status = None
+
     def start_status_log(self) -> None:
         with self._lock:
             self._status_log = []

@@ -42,13 +42,15 @@ class Pair:
         self.offboard_port = self.zenoh_port = 0
 
     # --- start -----------------------------------------------------------------------------------
-    def start(self) -> None:
-        """Start everything; ChildError (after stopping what did start) if a child is not ready."""
+    def start(self, with_companion: bool = True) -> None:
+        """Start the SITL (and the companion); ChildError, after stopping what did start, if a child
+        is not ready."""
         self.stop()
         self.starts += 1
         try:
             self._start_sitl()
-            self.start_companion()
+            if with_companion:
+                self.start_companion()
         except BaseException:
             self.stop()
             raise
@@ -82,6 +84,8 @@ class Pair:
         pc = self.cfg.processes
         if self.companion is not None:
             self.companion.stop(pc.stop_timeout_s)
+        if self.link is not None:
+            self.link.clear_status()  # the old companion's last status must not count as ready
         self.companion_starts += 1
         argv = [
             sys.executable, "-m", "companion", "--instance", str(self.instance),
@@ -101,9 +105,11 @@ class Pair:
     # --- health ------------------------------------------------------------------------------------
     def dead_child(self) -> str | None:
         """Why a child is gone, or None while both run."""
+        if self.sitl is None:
+            return "SITL not started"
+        if self.companion is None:
+            return "companion not started"
         for child in (self.sitl, self.companion):
-            if child is None:
-                return "pair not started"
             if not child.alive():
                 return child.exit_reason()
         return None

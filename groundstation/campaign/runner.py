@@ -78,7 +78,7 @@ def _worker(
             wall0 = time.monotonic()
             if needs_start:
                 try:
-                    pair.start()
+                    pair.start(with_companion=not st.cfg.processes.restart_companion_each_trial)
                 except ChildError as exc:
                     done.put(_failed_start(start, pair.worker, f"pair start failed: {exc}", time.monotonic() - wall0))
                     continue
@@ -93,7 +93,7 @@ def _worker(
             done.put(res)
         if pair.worker == 0 and st.cfg.probe.enabled and not st.stop.is_set():
             if needs_start:
-                pair.start()
+                pair.start(with_companion=not st.cfg.processes.restart_companion_each_trial)
             st.probe = probe_confidence(pair, st.cfg, st.stop)
     except Interrupted:
         pass

@@ -54,19 +54,47 @@ def _control(pair: Pair, req: SimControlRequest) -> dict[str, Any]:
     return rep.data
 
 
+def _camera(pair: Pair, enabled: bool) -> None:
+    """Switch the SITL camera; a SITL without the op is logged, not fatal (it only costs determinism)."""
+    try:
+        _control(pair, SimControlRequest(op=SimOp.CAMERA, enabled=enabled))
+    except LinkError as exc:
+        log.warning("camera %s: %s", "on" if enabled else "off", exc)
+
+
+def _reset(pair: Pair, start: TrialStart, condition: str) -> None:
+    req = SimControlRequest(
+        op=SimOp.RESET, start_ned_m=start.start_ned_m, yaw_deg=start.yaw_deg, condition=condition,
+        seed=start.sim_seed,
+    )
+    _control(pair, req)
+
+
+def fresh_companion(pair: Pair, start: TrialStart, condition: str) -> None:
+    """Restart the companion with the camera off, so that it has seen no frame when the trial starts.
+
+    The vehicle is reset hovering (armed, Hold) and the sim runs while the companion boots, so that
+    MAVSDK sees live telemetry and the companion settles in Hold instead of taking off.
+    """
+    _camera(pair, False)
+    _control(pair, SimControlRequest(op=SimOp.PAUSE))
+    _reset(pair, start, condition)
+    _control(pair, SimControlRequest(op=SimOp.RESUME))
+    pair.start_companion()
+
+
 def prepare(pair: Pair, start: TrialStart, condition: str, cfg: CampaignConfig) -> None:
-    """Pause, reset to the start, wait for the companion, command land, resume (see module doc)."""
+    """Pause, reset to the start, camera on, wait for the companion, command land, resume.
+
+    While paused no frame is rendered, so the companion acts on 'land' at the first frame after the
+    resume, at the same sim time in every run.
+    """
     assert pair.link is not None
     if cfg.processes.restart_companion_each_trial:
-        pair.start_companion()
+        fresh_companion(pair, start, condition)
     _control(pair, SimControlRequest(op=SimOp.PAUSE))
-    _control(
-        pair,
-        SimControlRequest(
-            op=SimOp.RESET, start_ned_m=start.start_ned_m, yaw_deg=start.yaw_deg,
-            condition=condition, seed=start.sim_seed,
-        ),
-    )
+    _reset(pair, start, condition)
+    _camera(pair, True)
     pair.link.drain_truth()
     pair.wait_companion_ready(cfg.trial.ready_timeout_s)
     rep = pair.link.companion_command(CompanionOp.LAND)
