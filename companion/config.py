@@ -81,7 +81,6 @@ class ControlConfig(FrozenConfig):
     target_box_frac: float = Field(0.5, gt=0, le=1, description="target box width / image width at hand-over")
     handover_size_ratio: float = Field(0.9, gt=0, le=1, description="box size / target size that hands over")
     final_descent_speed_m_s: float = Field(0.7, gt=0, le=5, description="final descent rate [m/s]")
-    final_min_height_m: float = Field(3.0, ge=0, le=100, description="no final phase above this height [m]")
     touchdown_range_m: float = Field(0.6, ge=0, le=20, description="rangefinder reading at touchdown [m]")
     border_margin_px: float = Field(
         3.0, ge=0, description="a box this near the edge overflows the frame [px]"
@@ -90,6 +89,7 @@ class ControlConfig(FrozenConfig):
 
 class MissionConfig(FrozenConfig):
     auto_land: bool = Field(False, description="start landing as soon as the vehicle holds in the air")
+    takeoff_if_on_ground: bool = Field(True, description="arm and take off when started on the ground")
     takeoff_height_m: float = Field(
         30.0, gt=1, le=500, description="take-off height if started on ground [m]"
     )

@@ -1,0 +1,81 @@
+"""``python -m companion``: the companion-computer process (see README "On the aircraft").
+
+    python -m companion [--config configs/companion.yaml] [--instance N] [--mavlink URL]
+        [--zenoh-connect tcp/127.0.0.1:P] [--camera zenoh|opencv:SRC] [--model CKPT] [--auto-land]
+        [--stats-json FILE] [--log-level INFO]
+
+Flags override config fields; SIGTERM/SIGINT stop it cleanly (the stats file is written on the way out).
+"""
+
+from __future__ import annotations
+
+import argparse
+import asyncio
+import logging
+import signal
+import sys
+from pathlib import Path
+
+from companion.config import DEFAULT_CONFIG_PATH, load_companion_config
+from msgs.config import ConfigError
+
+log = logging.getLogger("companion")
+
+
+def parse_args(argv: list[str] | None) -> argparse.Namespace:
+    p = argparse.ArgumentParser(prog="python -m companion", description=__doc__.splitlines()[0])
+    p.add_argument("--config", type=Path, default=DEFAULT_CONFIG_PATH, help="companion YAML config")
+    p.add_argument("--instance", type=int, help="vehicle instance N: ports 14540+N, 7447+N, keys vtol/{N+1}")
+    p.add_argument("--mavlink", help="MAVSDK URL, e.g. udpin://0.0.0.0:14540 or serial:///dev/ttyACM0:921600")
+    p.add_argument("--zenoh-connect", help="Zenoh endpoint to connect to, e.g. tcp/127.0.0.1:7447")
+    p.add_argument("--camera", help="'zenoh' or 'opencv:<device index | file | URL>'")
+    p.add_argument("--model", help="detector checkpoint (.pt) or ensemble directory")
+    p.add_argument(
+        "--auto-land", action="store_true", default=None, help="land without waiting for a command"
+    )
+    p.add_argument("--stats-json", type=Path, help="write latency/frame statistics here on exit")
+    p.add_argument("--log-level", default="INFO", help="logging level (DEBUG, INFO, WARNING)")
+    return p.parse_args(argv)
+
+
+async def _run(runtime) -> None:
+    task = asyncio.current_task()
+    loop = asyncio.get_running_loop()
+    for sig in (signal.SIGTERM, signal.SIGINT):
+        loop.add_signal_handler(sig, task.cancel)
+    try:
+        await runtime.run()
+    except asyncio.CancelledError:
+        log.info("companion: stopped")
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = parse_args(argv)
+    logging.basicConfig(level=args.log_level.upper(), format="%(asctime)s %(name)s %(levelname)s %(message)s")
+    overrides = {
+        "link.instance": args.instance,
+        "link.mavlink_url": args.mavlink,
+        "link.zenoh_connect": args.zenoh_connect,
+        "camera.source": args.camera,
+        "detector.model_path": args.model,
+        "mission.auto_land": args.auto_land,
+    }
+    try:
+        cfg = load_companion_config(args.config, overrides)
+    except ConfigError as exc:
+        print(f"companion: {exc}", file=sys.stderr)
+        return 2
+    from companion.app import Runtime  # after the config check: these imports pull in torch and MAVSDK
+    from companion.perception import load_detector
+
+    try:
+        detector = load_detector(cfg.detector.model_path)
+    except (FileNotFoundError, ValueError) as exc:
+        print(f"companion: detector: {exc}", file=sys.stderr)
+        return 2
+    asyncio.run(_run(Runtime(cfg, detector, args.stats_json)))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

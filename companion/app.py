@@ -1,0 +1,286 @@
+"""The companion runtime: wires camera, detector, SORT, mission and MAVSDK together (all the I/O is here).
+
+One task per stream in a TaskGroup: the autopilot link (connect, then one task per telemetry stream),
+the frame loop and the 10 Hz status publisher. Per camera frame the loop: waits briefly for telemetry
+stamped at the frame's stamp, runs the detector in the vision worker thread, updates SORT, steps the
+mission, performs its actions and sends its setpoint through MAVSDK, and only then publishes the
+``FrameAck`` (msgs/lockstep.py) echoing the setpoint exactly as it went on the wire. When no frame
+arrives for ``camera.stale_after_s`` the loop steps the mission without one (camera stale).
+"""
+
+from __future__ import annotations
+
+import asyncio
+import json
+import logging
+import math
+import time
+from concurrent.futures import ThreadPoolExecutor
+from pathlib import Path
+
+import numpy as np
+import zenoh
+from mavsdk.asyncio import MavsdkError
+
+from companion.camera import DecodedFrame, OpenCvCameraSource, ZenohCameraSource, parse_source
+from companion.config import CompanionConfig
+from companion.control.geometry import yaw_of
+from companion.link import AutopilotLink
+from companion.mission import Action, Decision, Mission, Perception, VehicleView
+from companion.tracking import Sort, TargetSelector, Track
+from companion.zenoh_io import open_session
+from msgs import (
+    CompanionCommand,
+    CompanionStatus,
+    FrameAck,
+    Keys,
+    MessageError,
+    SimControlReply,
+    instance_ports,
+)
+from msgs.companion import CompanionOp
+from msgs.lockstep import as_f32
+
+log = logging.getLogger(__name__)
+
+
+def endpoints(cfg: CompanionConfig) -> tuple[str, str, Keys, int]:
+    """(MAVSDK URL, Zenoh endpoint, keys, sysid) from the config, defaults derived from the instance."""
+    ports = instance_ports(cfg.link.instance)
+    url = cfg.link.mavlink_url or f"udpin://0.0.0.0:{ports.mavlink_offboard_port}"
+    zen = cfg.link.zenoh_connect or ports.zenoh_endpoint
+    keys = Keys(cfg.link.key_prefix) if cfg.link.key_prefix else Keys.for_instance(cfg.link.instance)
+    return url, zen, keys, ports.sysid
+
+
+class LatencyLog:
+    """Frame-arrival-to-setpoint latencies and loop times, for the stats report."""
+
+    def __init__(self) -> None:
+        self.latency_s: list[float] = []
+        self.loop_s: list[float] = []
+        self.t_first: float | None = None
+        self.t_last: float | None = None
+
+    def add(self, frame: DecodedFrame, t_start: float, t_done: float) -> None:
+        self.latency_s.append(t_done - frame.received_monotonic_s)
+        self.loop_s.append(t_done - t_start)
+        self.t_first = self.t_first or t_done
+        self.t_last = t_done
+
+    def summary(self) -> dict:
+        if not self.latency_s:
+            return {"frames": 0}
+        lat, loop = np.array(self.latency_s) * 1e3, np.array(self.loop_s) * 1e3
+        span = (self.t_last or 0) - (self.t_first or 0)
+        return {
+            "frames": len(lat),
+            "latency_ms_p50": float(np.percentile(lat, 50)),
+            "latency_ms_p99": float(np.percentile(lat, 99)),
+            "loop_ms_p50": float(np.percentile(loop, 50)),
+            "loop_ms_p99": float(np.percentile(loop, 99)),
+            "processed_fps": (len(lat) - 1) / span if span > 0 else 0.0,
+            "sustainable_fps": 1e3 / float(np.percentile(loop, 50)),
+        }
+
+
+class Runtime:
+    def __init__(self, cfg: CompanionConfig, detector, stats_path: Path | None = None):
+        self.cfg = cfg
+        self.detector = detector
+        self.stats_path = stats_path
+        self.url, self.zenoh_endpoint, self.keys, sysid = endpoints(cfg)
+        self.link = AutopilotLink(cfg.link, self.url, sysid)
+        self.mission = Mission(cfg.mission, cfg.control)
+        t = cfg.tracker
+        self.sort = Sort(t.max_age, t.min_hits, t.iou_threshold)
+        self.selector = TargetSelector()
+        self.vision = ThreadPoolExecutor(1, thread_name_prefix="vision")
+        self.latency = LatencyLog()
+        self.setpoint_seq = 0
+        self.yaw_deg = 0.0
+        self.status = CompanionStatus(stamp_us=0, phase=self.mission.phase)
+        self._last_stamp_us: int | None = None
+        self._last_tick = time.monotonic()
+
+    async def run(self) -> None:
+        loop = asyncio.get_running_loop()
+        self.session = open_session(self.zenoh_endpoint)
+        try:
+            self.source = self._make_source()
+            self.source.start(loop)
+            self.ack_pub = self.session.declare_publisher(self.keys.sim_frame_ack)
+            self.status_pub = self.session.declare_publisher(self.keys.companion_status)
+            self.queryable = self.session.declare_queryable(
+                self.keys.companion_command, lambda q: self._on_command(q, loop)
+            )
+            log.info(
+                "companion: mavlink %s, zenoh %s, keys %s", self.url, self.zenoh_endpoint, self.keys.prefix
+            )
+            async with asyncio.TaskGroup() as tg:
+                tg.create_task(self._link_task(tg))
+                tg.create_task(self._frame_loop())
+                tg.create_task(self._status_loop())
+        finally:
+            self.close()
+
+    def _make_source(self):
+        spec = self.cfg.camera.source
+        if spec == "zenoh":
+            return ZenohCameraSource(
+                self.session, self.keys.camera_image, self.cfg.camera.max_payload_bytes, self.vision
+            )
+        return OpenCvCameraSource(parse_source(spec), self.cfg.camera)
+
+    def close(self) -> None:
+        if getattr(self, "source", None) is not None:
+            self.source.close()
+        self.link.close()
+        self.session.close()
+        self.vision.shutdown(wait=False, cancel_futures=True)
+        self.write_stats()
+
+    def write_stats(self) -> None:
+        summary = self.latency.summary()
+        src = getattr(self, "source", None)
+        if src is not None:
+            summary.update(frames_received=src.stats.received, frames_dropped=src.stats.dropped)
+        log.info("companion: stats %s", summary)
+        if self.stats_path is not None:
+            self.stats_path.write_text(json.dumps(summary, indent=2))
+
+    async def _link_task(self, tg: asyncio.TaskGroup) -> None:
+        await self.link.connect()
+        for coro in self.link.stream_tasks():
+            tg.create_task(coro)
+
+    # --- commands and status -------------------------------------------------------------------------
+
+    def _on_command(self, query: zenoh.Query, loop: asyncio.AbstractEventLoop) -> None:
+        """Zenoh thread: decode, hand the command to the loop, reply at once."""
+        try:
+            cmd = CompanionCommand.decode(query.payload.to_bytes() if query.payload is not None else b"")
+        except MessageError as exc:
+            query.reply(query.key_expr, SimControlReply(ok=False, error=str(exc)).encode())
+            return
+        loop.call_soon_threadsafe(self._apply_command, cmd)
+        reply = SimControlReply(ok=True, data={"op": cmd.op.value, "phase": self.mission.phase.value})
+        query.reply(query.key_expr, reply.encode())
+
+    def _apply_command(self, cmd: CompanionCommand) -> None:
+        log.info("companion: command %s", cmd.op.value)
+        if cmd.op is CompanionOp.LAND:
+            self.mission.request_land()
+        else:
+            self.mission.request_abort()
+
+    async def _status_loop(self) -> None:
+        period = 1.0 / self.cfg.status.rate_hz
+        while True:
+            self.status_pub.put(self.status.encode())
+            await asyncio.sleep(period)
+
+    # --- the frame loop ------------------------------------------------------------------------------
+
+    async def _frame_loop(self) -> None:
+        while True:
+            frame = await self.source.next_frame(self.cfg.camera.stale_after_s)
+            t_start = time.monotonic()
+            perception = await self._perceive(frame)
+            view = self.link.telemetry.view()
+            decision = self.mission.step(view, perception, self._dt_s(frame, t_start))
+            sent = await self._execute(decision, view)
+            if frame is not None and isinstance(self.source, ZenohCameraSource):
+                self._ack(frame, sent)
+            if frame is not None:
+                self.latency.add(frame, t_start, time.monotonic())
+            self._update_status(view, perception, decision, sent)
+
+    def _dt_s(self, frame: DecodedFrame | None, now: float) -> float:
+        wall_dt, self._last_tick = now - self._last_tick, now
+        if frame is None or not self.source.stamps_on_autopilot_clock:
+            return wall_dt
+        last, self._last_stamp_us = self._last_stamp_us, frame.stamp_us
+        return wall_dt if last is None or frame.stamp_us <= last else (frame.stamp_us - last) * 1e-6
+
+    async def _perceive(self, frame: DecodedFrame | None) -> Perception:
+        if frame is None:
+            return Perception(frame=False, camera_stale=True)
+        at_stamp = self.link.telemetry.connected and self.source.stamps_on_autopilot_clock
+        if at_stamp and not await self.link.pose_at(frame.stamp_us, self.cfg.link.pose_wait_s):
+            log.debug("frame %d: no telemetry at its stamp yet; using the newest", frame.seq)
+        try:
+            dets = await asyncio.get_running_loop().run_in_executor(
+                self.vision, self.detector.detect, frame.image_bgr
+            )
+        except Exception:
+            log.exception("frame %d: detector failed", frame.seq)
+            return Perception(frame=True, camera_stale=False, detector_ok=False, intrinsics=frame.intrinsics)
+        keep = [
+            (d.box_xyxy_px, d.confidence, d.box_std_px)
+            for d in dets
+            if d.confidence >= self.cfg.detector.min_confidence
+        ]
+        tracks = self.sort.update(keep)
+        k = frame.intrinsics
+        target = self.selector.select(tracks, (k.cx, k.cy))
+        return Perception(frame=True, camera_stale=False, target=target, intrinsics=k)
+
+    async def _execute(self, d: Decision, view: VehicleView) -> tuple[int, tuple[float, float, float]] | None:
+        """Perform the decision's actions, then its setpoint; returns (setpoint_seq, velocity) if one went out."""
+        if not self.link.telemetry.connected or self.link.action is None:
+            return None
+        vel = None if d.vel_ned_m_s is None else tuple(as_f32(v) for v in d.vel_ned_m_s)
+        sent = False
+        for action in d.actions:
+            try:
+                if action is Action.START_OFFBOARD:
+                    if view.q_wxyz is not None:
+                        self.yaw_deg = as_f32(math.degrees(yaw_of(view.q_wxyz)))
+                    await self.link.send_velocity(np.array(vel), self.yaw_deg)  # setpoint first
+                    sent = True
+                    await self.link.offboard.start()
+                elif action is Action.ARM:
+                    await self.link.action.arm()
+                elif action is Action.TAKEOFF:
+                    await self.link.action.set_takeoff_altitude(self.cfg.mission.takeoff_height_m)
+                    await self.link.action.takeoff()
+                elif action is Action.LAND:
+                    await self.link.action.land()
+                elif action is Action.STOP_OFFBOARD:
+                    await self.link.offboard.stop()
+                elif action is Action.DISARM:
+                    await self.link.action.disarm()
+            except MavsdkError as exc:
+                self.mission.action_failed(action, view.t_s, str(exc))
+                return None
+        if vel is None:
+            return None
+        if not sent:
+            await self.link.send_velocity(np.array(vel), self.yaw_deg)
+        self.setpoint_seq += 1
+        return self.setpoint_seq, vel
+
+    def _ack(self, frame: DecodedFrame, sent: tuple[int, tuple[float, float, float]] | None) -> None:
+        if sent is None:
+            ack = FrameAck(seq=frame.seq, stamp_us=frame.stamp_us)
+        else:
+            ack = FrameAck(frame.seq, frame.stamp_us, sent[0], sent[1], self.yaw_deg, None, False)
+        self.ack_pub.put(ack.encode())
+
+    def _update_status(self, view: VehicleView, p: Perception, d: Decision, sent) -> None:
+        t: Track | None = p.target
+        src = self.source.stats
+        self.status = CompanionStatus(
+            stamp_us=int(view.t_s * 1e6),
+            phase=d.phase,
+            track_id=None if t is None else t.track_id,
+            track_box_px=None if t is None else t.box_xyxy_px,
+            confidence=None if t is None else t.confidence,
+            uncertainty_px=None if t is None else t.box_std_px,
+            error_ned_m=None if d.error is None else tuple(float(x) for x in d.error.error_ned_m),
+            cmd_vel_ned_m_s=None if sent is None else sent[1],
+            frames_received=src.received,
+            frames_dropped=src.dropped,
+            reason=d.reason,
+        )

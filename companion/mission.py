@@ -1,0 +1,255 @@
+"""The landing mission: one linear state machine, free of I/O (the runtime executes its decisions).
+
+    wait link -> wait health -> (arm + take off, if on the ground) -> hold
+      -> on 'land' (or --auto-land): setpoint first, offboard start -> acquire -> track (descend in cone)
+      -> final (rangefinder) -> land (autopilot LAND) -> done
+
+Failsafes: target unseen -> stop and hold; unseen for ``lost_after_s`` -> back to acquire, which holds
+``acquire_hold_s`` then climbs to reacquire; camera stale or detector error -> FAILSAFE_HOLD (zero
+velocity, offboard kept) until frames and detections return, then acquire again (the final descent
+needs no camera and carries on); link lost -> wait link, and the landing resumes after reconnection;
+'abort' or the pilot leaving offboard -> autopilot Hold, ABORTED (a new 'land' restarts).
+
+``step`` is called once per camera frame and also when the camera times out, with the autopilot's time
+``t_s``; it returns a ``Decision``: the phase, the autopilot actions to perform (awaited, in order,
+before the setpoint goes out, except that a START_OFFBOARD is preceded by its setpoint), and the
+velocity setpoint, if any.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+from dataclasses import dataclass
+from enum import Enum
+
+import numpy as np
+
+from companion.config import ControlConfig, MissionConfig
+from companion.control import BoxError, Intrinsics, LandingController
+from companion.tracking import Track
+from msgs import CompanionPhase as Phase
+
+log = logging.getLogger(__name__)
+
+OFFBOARD_PHASES = frozenset({Phase.ACQUIRE, Phase.TRACK, Phase.FINAL, Phase.FAILSAFE_HOLD})
+
+
+class Action(Enum):
+    ARM = "arm"
+    TAKEOFF = "takeoff"
+    START_OFFBOARD = "start_offboard"
+    STOP_OFFBOARD = "stop_offboard"  # to the autopilot's Hold
+    LAND = "land"
+    DISARM = "disarm"
+
+
+@dataclass(frozen=True)
+class VehicleView:
+    """What the autopilot reports, at (or just after) the frame's stamp."""
+
+    t_s: float  # autopilot time since boot
+    connected: bool = True
+    healthy: bool = True  # local and home position ok
+    armed: bool = True
+    in_air: bool = True
+    on_ground: bool = False  # landed state ON_GROUND
+    offboard: bool = False  # flight mode is OFFBOARD
+    q_wxyz: tuple[float, float, float, float] | None = None
+    pos_ned_m: np.ndarray | None = None
+    height_m: float | None = None  # above the ground below: rangefinder, else relative altitude
+    range_m: float | None = None  # a valid rangefinder reading
+
+
+@dataclass(frozen=True)
+class Perception:
+    frame: bool  # a new frame was processed in this step
+    camera_stale: bool
+    detector_ok: bool = True
+    target: Track | None = None  # the selected track (confirmed), possibly coasting
+    intrinsics: Intrinsics | None = None
+
+
+@dataclass(frozen=True)
+class Decision:
+    phase: Phase
+    actions: tuple[Action, ...] = ()
+    vel_ned_m_s: np.ndarray | None = None  # None: send no setpoint
+    error: BoxError | None = None
+    reason: str | None = None
+
+
+class Mission:
+    def __init__(self, mission: MissionConfig, control: ControlConfig):
+        self.cfg = mission
+        self.controller = LandingController(control)
+        self.touchdown_range_m = control.touchdown_range_m
+        self.phase = Phase.WAIT_LINK
+        self.land_requested = mission.auto_land
+        self._abort_requested = False
+        self._t_phase = 0.0  # when the current phase began
+        self._t_seen = -math.inf  # last time the target was measured
+        self._t_landed = math.inf
+        self._land_commanded = False
+        self._offboard_seen = False
+        self._retry_offboard_at = -math.inf
+
+    # --- commands (from the queryable) -------------------------------------------------------------
+
+    def request_land(self) -> None:
+        if self.phase not in (Phase.LAND, Phase.DONE):
+            self.land_requested = True
+
+    def request_abort(self) -> None:
+        self._abort_requested = True
+
+    def action_failed(self, action: Action, t_s: float, why: str) -> None:
+        """The runtime reports a refused command; offboard start is retried after a pause."""
+        log.warning("mission: %s failed: %s", action.value, why)
+        if action is Action.START_OFFBOARD:
+            self._go(Phase.HOLD, t_s)
+            self._retry_offboard_at = t_s + 2.0
+
+    # --- the state machine -------------------------------------------------------------------------
+
+    def _go(self, phase: Phase, t_s: float) -> None:
+        if phase is not self.phase:
+            log.info("mission: %s -> %s (t=%.2f s)", self.phase.value, phase.value, t_s)
+            self.phase = phase
+            self._t_phase = t_s
+
+    def step(self, v: VehicleView, p: Perception, dt_s: float) -> Decision:
+        dt_s = float(np.clip(dt_s, 1e-3, 1.0))
+        if not v.connected:
+            self._offboard_seen = False
+            self._go(Phase.WAIT_LINK, v.t_s)
+            return Decision(self.phase, reason="MAVLink link lost")
+        if self._abort_requested:
+            self._abort_requested = False
+            self.land_requested = False
+            if self.phase in OFFBOARD_PHASES or self.phase is Phase.HOLD:
+                self._go(Phase.ABORTED, v.t_s)
+                return Decision(self.phase, (Action.STOP_OFFBOARD,), reason="abort requested")
+        if self.phase in OFFBOARD_PHASES:
+            self._offboard_seen |= v.offboard
+            if self._offboard_seen and not v.offboard:
+                self.land_requested = False
+                self._go(Phase.ABORTED, v.t_s)
+                return Decision(self.phase, reason="the autopilot left offboard (pilot or failsafe)")
+        handler = getattr(self, f"_on_{self.phase.value}")
+        return handler(v, p, dt_s)
+
+    def _on_wait_link(self, v: VehicleView, p: Perception, dt_s: float) -> Decision:
+        self._go(Phase.WAIT_HEALTH, v.t_s)
+        return self._on_wait_health(v, p, dt_s)
+
+    def _on_wait_health(self, v: VehicleView, p: Perception, dt_s: float) -> Decision:
+        if not v.healthy:
+            return Decision(self.phase, reason="waiting for position and home")
+        if v.in_air and v.armed:
+            self._go(Phase.HOLD, v.t_s)
+            return Decision(self.phase)
+        if self._land_commanded:  # the link dropped during the landing and the vehicle is down now
+            self._go(Phase.DONE, v.t_s)
+            return Decision(self.phase)
+        if self.cfg.takeoff_if_on_ground:
+            self._go(Phase.TAKEOFF, v.t_s)
+            return Decision(self.phase, (Action.ARM, Action.TAKEOFF))
+        return Decision(self.phase, reason="on the ground")
+
+    def _on_takeoff(self, v: VehicleView, p: Perception, dt_s: float) -> Decision:
+        if v.in_air and v.height_m is not None and v.height_m >= 0.9 * self.cfg.takeoff_height_m:
+            self._go(Phase.HOLD, v.t_s)
+        return Decision(self.phase)
+
+    def _on_hold(self, v: VehicleView, p: Perception, dt_s: float) -> Decision:
+        ready = self.land_requested and not p.camera_stale and v.t_s >= self._retry_offboard_at
+        if not ready:
+            return Decision(self.phase, reason="waiting for the camera" if self.land_requested else None)
+        self.controller.reset()
+        self._offboard_seen = False
+        self._go(Phase.ACQUIRE, v.t_s)
+        return Decision(self.phase, (Action.START_OFFBOARD,), self.controller.hold(dt_s))
+
+    def _on_aborted(self, v: VehicleView, p: Perception, dt_s: float) -> Decision:
+        if self.land_requested:
+            self._go(Phase.HOLD, v.t_s)
+            return self._on_hold(v, p, dt_s)
+        return Decision(self.phase)
+
+    def _measure(self, v: VehicleView, p: Perception) -> BoxError | None:
+        t = p.target
+        if not p.frame or t is None or t.time_since_update > 0 or v.q_wxyz is None or not v.height_m:
+            return None
+        err = self.controller.box_error(t.box_xyxy_px, p.intrinsics, v.q_wxyz, v.height_m)
+        if err is not None:
+            self._t_seen = v.t_s
+        return err
+
+    def _camera_failsafe(self, v: VehicleView, p: Perception, dt_s: float) -> Decision | None:
+        if p.camera_stale or not p.detector_ok:
+            self._go(Phase.FAILSAFE_HOLD, v.t_s)
+            why = "camera stale" if p.camera_stale else "detector error"
+            return Decision(self.phase, vel_ned_m_s=self.controller.hold(dt_s), reason=why)
+        return None
+
+    def _on_failsafe_hold(self, v: VehicleView, p: Perception, dt_s: float) -> Decision:
+        if (d := self._camera_failsafe(v, p, dt_s)) is not None:
+            return d
+        self._go(Phase.ACQUIRE, v.t_s)
+        return self._on_acquire(v, p, dt_s)
+
+    def _on_acquire(self, v: VehicleView, p: Perception, dt_s: float) -> Decision:
+        if (d := self._camera_failsafe(v, p, dt_s)) is not None:
+            return d
+        err = self._measure(v, p)
+        if err is not None:
+            self._go(Phase.TRACK, v.t_s)
+            return self._track(v, err, dt_s)
+        searching = v.t_s - max(self._t_phase, self._t_seen) >= self.cfg.acquire_hold_s
+        below_ceiling = v.height_m is None or v.height_m < self.cfg.max_search_height_m
+        climb = self.cfg.search_climb_m_s if searching and below_ceiling else 0.0
+        return Decision(
+            self.phase, vel_ned_m_s=self.controller.hold(dt_s, climb), reason="searching" if climb else None
+        )
+
+    def _on_track(self, v: VehicleView, p: Perception, dt_s: float) -> Decision:
+        if (d := self._camera_failsafe(v, p, dt_s)) is not None:
+            return d
+        err = self._measure(v, p)
+        if err is not None:
+            return self._track(v, err, dt_s)
+        if v.t_s - self._t_seen > self.cfg.lost_after_s:
+            self._go(Phase.ACQUIRE, v.t_s)
+            return Decision(self.phase, vel_ned_m_s=self.controller.hold(dt_s), reason="target lost")
+        return Decision(self.phase, vel_ned_m_s=self.controller.hold(dt_s), reason="target unseen")
+
+    def _track(self, v: VehicleView, err: BoxError, dt_s: float) -> Decision:
+        if err.overflow and err.aligned:
+            self._go(Phase.FINAL, v.t_s)
+            return self._on_final(v, None, dt_s, err)  # type: ignore[arg-type]
+        return Decision(self.phase, vel_ned_m_s=self.controller.track(err, dt_s, v.pos_ned_m), error=err)
+
+    def _on_final(
+        self, v: VehicleView, p: Perception | None, dt_s: float, err: BoxError | None = None
+    ) -> Decision:
+        if v.on_ground or (v.range_m is not None and v.range_m <= self.touchdown_range_m):
+            self._go(Phase.LAND, v.t_s)
+            self._land_commanded = True
+            return Decision(self.phase, (Action.LAND,), reason="touchdown")
+        return Decision(self.phase, vel_ned_m_s=self.controller.final(dt_s, v.pos_ned_m), error=err)
+
+    def _on_land(self, v: VehicleView, p: Perception, dt_s: float) -> Decision:
+        if v.on_ground and self._t_landed == math.inf:
+            self._t_landed = v.t_s
+        if v.on_ground and not v.armed:
+            self.land_requested = False
+            self._go(Phase.DONE, v.t_s)
+            return Decision(self.phase)
+        if v.on_ground and v.t_s - self._t_landed >= self.cfg.landed_disarm_wait_s:
+            self._t_landed = v.t_s  # retry the disarm after another wait
+            return Decision(self.phase, (Action.DISARM,), reason="still armed after landing")
+        return Decision(self.phase)
+
+    def _on_done(self, v: VehicleView, p: Perception, dt_s: float) -> Decision:
+        return Decision(self.phase)

@@ -1,0 +1,43 @@
+# The companion computer (python -m companion). Units in field names; see companion/config.py for
+# every field's bounds and meaning. Flags (--mavlink, --camera, --model, ...) override these.
+link:
+  instance: 0
+  mavlink_url: ""          # "" -> udpin://0.0.0.0:{14540+N}; real PX4: serial:///dev/ttyACM0:921600
+  zenoh_connect: ""        # "" -> tcp/127.0.0.1:{7447+N}
+  connect_timeout_s: 60.0
+  telemetry_rate_hz: 50.0
+  pose_wait_s: 0.25
+camera:
+  source: zenoh            # or opencv:0 / opencv:/dev/video0 / opencv:rtsp://...
+  stale_after_s: 0.5
+  fov_deg: 90.0            # OpenCV sources only (Zenoh frames carry their intrinsics)
+detector:
+  model_path: models/helipad.pt
+  min_confidence: 0.25
+tracker:                   # SORT, paper values
+  max_age: 10
+  min_hits: 3
+  iou_threshold: 0.3
+control:
+  horizontal: {kp: 0.4, ki: 0.02, kd: 0.1, integral_limit_m_s: 0.5, derivative_tau_s: 0.3}
+  vertical: {kp: 0.3, ki: 0.0, kd: 0.0, integral_limit_m_s: 0.5, derivative_tau_s: 0.3}
+  max_horizontal_speed_m_s: 1.0
+  max_descent_speed_m_s: 1.0
+  max_climb_speed_m_s: 1.0
+  max_accel_m_s2: 1.0
+  align_cone_deg: 10.0
+  target_box_frac: 0.5
+  handover_size_ratio: 0.9
+  final_descent_speed_m_s: 0.7
+  touchdown_range_m: 0.6
+mission:
+  auto_land: false
+  takeoff_if_on_ground: true
+  takeoff_height_m: 30.0
+  acquire_hold_s: 2.0
+  search_climb_m_s: 1.0
+  max_search_height_m: 120.0
+  lost_after_s: 1.0
+  landed_disarm_wait_s: 5.0
+status:
+  rate_hz: 10.0

@@ -1,0 +1,148 @@
+import math
+
+import numpy as np
+
+from companion.config import ControlConfig, MissionConfig
+from companion.control import Intrinsics, euler_to_quat, ned_to_pixel
+from companion.mission import Action, Mission, Perception, VehicleView
+from companion.tracking import Track
+from msgs import CompanionPhase as Phase
+
+K = Intrinsics(224.0, 224.0, 224.0, 224.0, 448, 448)
+Q = euler_to_quat(0.0, 0.0, math.radians(20))
+
+
+def pad_track(pos_ned, half=5.0, coasting=0):
+    corners = [np.array([dx, dy, 0.0]) - pos_ned for dx in (-half, half) for dy in (-half, half)]
+    uv = np.array([ned_to_pixel(c, K, Q) for c in corners])
+    box = (uv[:, 0].min(), uv[:, 1].min(), uv[:, 0].max(), uv[:, 1].max())
+    return Track(1, tuple(float(b) for b in box), 0.9, None, True, coasting)
+
+
+def view(t, pos, **kw):
+    kw.setdefault("height_m", -pos[2])
+    return VehicleView(t_s=t, q_wxyz=Q, pos_ned_m=np.asarray(pos, float), **kw)
+
+
+def seen(pos, coasting=0):
+    return Perception(
+        frame=True,
+        camera_stale=False,
+        target=pad_track(np.asarray(pos, float), coasting=coasting),
+        intrinsics=K,
+    )
+
+
+NOTHING = Perception(frame=True, camera_stale=False, intrinsics=K)
+STALE = Perception(frame=False, camera_stale=True)
+
+
+def mission(**kw):
+    return Mission(MissionConfig(**kw), ControlConfig())
+
+
+def test_happy_path_from_hover_to_done():
+    m = mission(auto_land=True)
+    pos = np.array([6.0, -4.0, -30.0])
+    d = m.step(view(0.0, pos, healthy=False), NOTHING, 0.1)
+    assert d.phase is Phase.WAIT_HEALTH and d.vel_ned_m_s is None
+    d = m.step(view(0.1, pos), NOTHING, 0.1)
+    assert d.phase is Phase.HOLD
+    d = m.step(view(0.2, pos), NOTHING, 0.1)
+    assert d.phase is Phase.ACQUIRE and d.actions == (Action.START_OFFBOARD,)
+    np.testing.assert_allclose(d.vel_ned_m_s, 0.0)  # the setpoint that goes out before offboard start
+    t, phases = 0.3, []
+    while m.phase is not Phase.FINAL and t < 200:
+        d = m.step(view(t, pos, offboard=True), seen(pos), 0.1)
+        phases.append(d.phase)
+        pos = pos + d.vel_ned_m_s * 0.1  # a perfect velocity follower
+        t += 0.1
+    assert Phase.TRACK in phases and m.phase is Phase.FINAL
+    assert np.linalg.norm(pos[:2]) < 1.0
+    while m.phase is Phase.FINAL:
+        d = m.step(view(t, pos, offboard=True, range_m=-pos[2]), STALE, 0.1)  # no camera needed now
+        if d.vel_ned_m_s is not None:
+            assert d.vel_ned_m_s[2] > 0
+            pos = pos + d.vel_ned_m_s * 0.1
+        t += 0.1
+    assert d.actions == (Action.LAND,) and -pos[2] <= ControlConfig().touchdown_range_m + 0.1
+    d = m.step(view(t, pos, on_ground=True, armed=False, in_air=False), NOTHING, 0.1)
+    assert d.phase is Phase.DONE
+
+
+def test_on_the_ground_it_arms_and_takes_off_then_holds():
+    m = mission(takeoff_height_m=20.0)
+    d = m.step(view(0.0, [0, 0, 0], armed=False, in_air=False, on_ground=True), NOTHING, 0.1)
+    assert d.phase is Phase.TAKEOFF and d.actions == (Action.ARM, Action.TAKEOFF)
+    assert m.step(view(5.0, [0, 0, -10]), NOTHING, 0.1).phase is Phase.TAKEOFF
+    assert m.step(view(9.0, [0, 0, -19.5]), NOTHING, 0.1).phase is Phase.HOLD
+    assert m.step(view(9.1, [0, 0, -19.5]), NOTHING, 0.1).phase is Phase.HOLD  # no landing until asked
+    m.request_land()
+    assert m.step(view(9.2, [0, 0, -19.5]), NOTHING, 0.1).actions == (Action.START_OFFBOARD,)
+
+
+def in_track(m, pos):
+    m.request_land()
+    for t in (0.0, 0.1, 0.2):
+        m.step(view(t, pos, offboard=True), seen(pos), 0.1)
+    assert m.phase is Phase.TRACK
+
+
+def test_target_lost_holds_then_climbs_to_reacquire():
+    m = mission(lost_after_s=1.0, acquire_hold_s=2.0, search_climb_m_s=1.0)
+    pos = np.array([3.0, 0.0, -30.0])
+    in_track(m, pos)
+    d = m.step(view(0.3, pos, offboard=True), seen(pos, coasting=1), 0.1)  # coasting is not a measurement
+    assert d.phase is Phase.TRACK and d.reason == "target unseen"
+    t = 0.4
+    while m.phase is Phase.TRACK:
+        d = m.step(view(t, pos, offboard=True), NOTHING, 0.1)
+        t += 0.1
+    assert d.reason == "target lost" and t - 0.2 > 1.0
+    for _ in range(40):  # hold (stop) first, then climb
+        d = m.step(view(t, pos, offboard=True), NOTHING, 0.1)
+        t += 0.1
+    assert d.phase is Phase.ACQUIRE and d.reason == "searching" and d.vel_ned_m_s[2] < 0
+    assert np.linalg.norm(d.vel_ned_m_s[:2]) < 1e-9
+    d = m.step(view(t, pos, offboard=True), seen(pos), 0.1)
+    assert d.phase is Phase.TRACK
+
+
+def test_camera_stale_holds_and_resumes():
+    m = mission()
+    pos = np.array([3.0, 0.0, -30.0])
+    in_track(m, pos)
+    for k in range(20):
+        d = m.step(view(1.0 + 0.1 * k, pos, offboard=True), STALE, 0.1)
+    assert d.phase is Phase.FAILSAFE_HOLD and d.reason == "camera stale"
+    np.testing.assert_allclose(d.vel_ned_m_s, 0.0, atol=1e-9)  # stopped (rate limit has run out)
+    d = m.step(
+        view(3.0, pos, offboard=True), Perception(frame=True, camera_stale=False, detector_ok=False), 0.1
+    )
+    assert d.phase is Phase.FAILSAFE_HOLD and d.reason == "detector error"
+    d = m.step(view(3.1, pos, offboard=True), seen(pos), 0.1)
+    assert d.phase is Phase.TRACK and d.vel_ned_m_s[0] < 0  # the pad is south: fly south
+
+
+def test_link_lost_waits_and_resumes_the_landing():
+    m = mission()
+    pos = np.array([3.0, 0.0, -30.0])
+    in_track(m, pos)
+    d = m.step(view(1.0, pos, connected=False), STALE, 0.1)
+    assert d.phase is Phase.WAIT_LINK and d.vel_ned_m_s is None
+    m.step(view(5.0, pos), NOTHING, 0.1)  # back: the autopilot is in Hold after its offboard failsafe
+    d = m.step(view(5.1, pos), NOTHING, 0.1)
+    assert d.phase is Phase.ACQUIRE and d.actions == (Action.START_OFFBOARD,)
+
+
+def test_abort_and_pilot_takeover():
+    m = mission()
+    pos = np.array([3.0, 0.0, -30.0])
+    in_track(m, pos)
+    m.request_abort()
+    d = m.step(view(1.0, pos, offboard=True), seen(pos), 0.1)
+    assert d.phase is Phase.ABORTED and d.actions == (Action.STOP_OFFBOARD,)
+    assert m.step(view(1.1, pos), seen(pos), 0.1).phase is Phase.ABORTED
+    in_track(m, pos)
+    d = m.step(view(2.0, pos, offboard=False), seen(pos), 0.1)  # the pilot switched to another mode
+    assert d.phase is Phase.ABORTED and "left offboard" in d.reason
