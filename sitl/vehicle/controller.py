@@ -1,0 +1,216 @@
+"""Baseline controller: gain-scheduled LQR with integral action, as GUAM's baseline in structure.
+
+Reference: NED velocity (feed-forward), optional position hold per axis, heading or heading rate, motors
+on/off. An outer loop turns position error into a velocity demand (P gain, speed limits), which is then
+rate limited (acceleration limits). The inner loop is an LQR on the heading-frame velocity error, body
+rates, roll/pitch about trim and heading error, plus integrators of the velocity and heading errors.
+
+Simplified relative to GUAM: GUAM's LQR outputs virtual accelerations that a weighted pseudo-inverse maps
+to the effectors. Here the LQR is designed directly on the 14 effectors (9 rotor speeds, 5 surfaces)
+with an effector weight matrix R, which is the optimal weighted allocation for the linear model and
+needs no per-step linear algebra. Gains and trims are designed at a grid of (forward, vertical) speeds
+and interpolated bilinearly on the *commanded* speeds. The tilt limit is enforced through the
+acceleration limit of the velocity demand (config checks accel <= g tan(tilt)), not by a hard clip.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import jax.numpy as jnp
+import numpy as np
+from scipy.linalg import solve_continuous_are
+
+from sitl.vehicle.config import ControllerConfig, LimitsConfig
+from sitl.vehicle.dynamics import ActuatorCommand, VehicleState
+from sitl.vehicle.forces import quat_to_dcm
+from sitl.vehicle.params import VehicleParams
+from sitl.vehicle.trim import N_INPUT, N_ROTOR, linearise, solve_trims
+
+N_INTEG = 4  # integrators: heading-frame velocity (3), heading
+
+
+class Reference(NamedTuple):
+    """What the autopilot asks of the vehicle (SI, NED); arrays so it is a pytree (batched under vmap)."""
+
+    vel_ned_m_s: jnp.ndarray  # (3,)
+    pos_ned_m: jnp.ndarray  # (3,)
+    pos_hold: jnp.ndarray  # (3,) 1 = track pos_ned_m on that axis with vel_ned_m_s as feed-forward
+    yaw_rad: jnp.ndarray  # ()
+    yaw_rate_rad_s: jnp.ndarray  # ()
+    yaw_hold: jnp.ndarray  # () 1 = track yaw_rad, 0 = follow yaw_rate_rad_s
+    motors_on: jnp.ndarray  # () 0 = disarmed, rotors commanded to zero
+
+    @staticmethod
+    def make(
+        vel=(0.0, 0.0, 0.0),
+        pos=(0.0, 0.0, 0.0),
+        pos_hold=(0.0, 0.0, 0.0),
+        yaw=0.0,
+        yaw_rate=0.0,
+        yaw_hold=1.0,
+        motors_on=1.0,
+    ) -> Reference:
+        f = lambda v: jnp.asarray(v, dtype=jnp.float32)  # noqa: E731
+        return Reference(f(vel), f(pos), f(pos_hold), f(yaw), f(yaw_rate), f(yaw_hold), f(motors_on))
+
+    @staticmethod
+    def hold(pos, yaw) -> Reference:
+        """Hold position ``pos`` (NED, m) and heading ``yaw`` (rad)."""
+        return Reference.make(pos=pos, pos_hold=(1.0, 1.0, 1.0), yaw=yaw)
+
+    @staticmethod
+    def velocity(vel, yaw=None, yaw_rate=0.0) -> Reference:
+        """Fly NED velocity ``vel`` (m/s); hold heading ``yaw`` if given, else turn at ``yaw_rate`` (rad/s)."""
+        if yaw is None:
+            return Reference.make(vel=vel, yaw_rate=yaw_rate, yaw_hold=0.0)
+        return Reference.make(vel=vel, yaw=yaw)
+
+    @staticmethod
+    def off() -> Reference:
+        """Motors off (disarmed)."""
+        return Reference.make(yaw_hold=0.0, motors_on=0.0)
+
+
+class ControllerState(NamedTuple):
+    integ: jnp.ndarray  # (4,) integrals of heading-frame velocity error (m) and heading error (rad s)
+    vel_cmd_ned_m_s: jnp.ndarray  # (3,) rate-limited velocity demand
+
+
+class Gains(NamedTuple):
+    """Gain schedule over (forward, vertical) commanded speed; numpy at design, constants in the step."""
+
+    speeds_m_s: np.ndarray  # (nf,)
+    climbs_m_s: np.ndarray  # (nd,)
+    k: np.ndarray  # (nf, nd, 14, 13)
+    u_trim: np.ndarray  # (nf, nd, 14)
+    att_trim: np.ndarray  # (nf, nd, 2) roll, pitch
+
+
+def _augment(a, b):
+    """Add integrators of heading-frame velocity (rows 0-2 of the state) and yaw (row 8)."""
+    n = a.shape[0]
+    c = np.zeros((N_INTEG, n))
+    c[0, 0] = c[1, 1] = c[2, 2] = c[3, 8] = 1.0
+    a_aug = np.block([[a, np.zeros((n, N_INTEG))], [c, np.zeros((N_INTEG, N_INTEG))]])
+    return a_aug, np.vstack([b, np.zeros((N_INTEG, b.shape[1]))])
+
+
+def design_gains(p: VehicleParams, cc: ControllerConfig) -> Gains:
+    """Trim and linearise at every grid point, then solve the LQR (continuous Riccati) at each."""
+    speeds, climbs = np.array(cc.schedule_speeds_m_s), np.array(cc.schedule_climb_m_s)
+    if len(climbs) == 1:
+        climbs = np.array([climbs[0], climbs[0] + 1.0])
+    grid = np.array([[s, 0.0, c] for s in speeds for c in climbs])
+    trims = solve_trims(p, grid)
+    a_all, b_all = linearise(p, trims)
+    q = np.diag(list(cc.q_velocity) + list(cc.q_rate) + list(cc.q_attitude) + list(cc.q_integral))
+    r = np.diag([cc.r_rotor] * (N_ROTOR - 1) + [cc.r_pusher] + [cc.r_surface] * (N_INPUT - N_ROTOR))
+    ks = []
+    for a, b in zip(a_all, b_all, strict=True):
+        a_aug, b_aug = _augment(a, b)
+        x = solve_continuous_are(a_aug, b_aug, q, r)
+        ks.append(np.linalg.solve(r, b_aug.T @ x))
+    shape = (len(speeds), len(climbs))
+    return Gains(
+        speeds_m_s=speeds,
+        climbs_m_s=climbs,
+        k=np.stack(ks).reshape(*shape, N_INPUT, -1),
+        u_trim=np.stack([t.actuators for t in trims]).reshape(*shape, N_INPUT),
+        att_trim=np.array([[t.roll_rad, t.pitch_rad] for t in trims]).reshape(*shape, 2),
+    )
+
+
+def quat_to_euler(q):
+    """ZYX Euler angles (roll, pitch, yaw) of a unit quaternion (w, x, y, z)."""
+    w, x, y, z = q[0], q[1], q[2], q[3]
+    roll = jnp.arctan2(2 * (w * x + y * z), 1 - 2 * (x * x + y * y))
+    pitch = jnp.arcsin(jnp.clip(2 * (w * y - z * x), -0.999999, 0.999999))
+    yaw = jnp.arctan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
+    return roll, pitch, yaw
+
+
+def _bracket(grid: np.ndarray, s):
+    """Lower index and fraction of ``s`` in ``grid`` (clipped to its ends)."""
+    g = jnp.asarray(grid, dtype=jnp.float32)
+    s = jnp.clip(s, g[0], g[-1])
+    i = jnp.clip(jnp.searchsorted(g, s, side="right") - 1, 0, len(grid) - 2)
+    return i, (s - g[i]) / (g[i + 1] - g[i])
+
+
+def _schedule(gains: Gains, fwd, down):
+    """Bilinear interpolation of gain matrix, trim actuators and trim attitude."""
+    i, a = _bracket(gains.speeds_m_s, fwd)
+    j, b = _bracket(gains.climbs_m_s, down)
+    tabs = [jnp.asarray(t, dtype=jnp.float32) for t in (gains.k, gains.u_trim, gains.att_trim)]
+
+    def lerp(t):
+        return (1 - a) * ((1 - b) * t[i, j] + b * t[i, j + 1]) + a * (
+            (1 - b) * t[i + 1, j] + b * t[i + 1, j + 1]
+        )
+
+    return tuple(lerp(t) for t in tabs)
+
+
+def _velocity_demand(lim: LimitsConfig, ref: Reference, x_pos, v_ned, v_cmd_prev, dt):
+    """Position loop, speed limits and acceleration (rate) limits -> new velocity demand (NED)."""
+    target = ref.vel_ned_m_s + ref.pos_hold * lim.position_gain_1_s * (ref.pos_ned_m - x_pos)
+    h_speed = jnp.sqrt(target[0] ** 2 + target[1] ** 2 + 1e-9)
+    h_scale = jnp.minimum(1.0, lim.horizontal_speed_max_m_s / h_speed)
+    target = jnp.array(
+        [
+            target[0] * h_scale,
+            target[1] * h_scale,
+            jnp.clip(target[2], -lim.climb_speed_max_m_s, lim.descent_speed_max_m_s),
+        ]
+    )
+    dv = target - v_cmd_prev
+    dv_h = jnp.sqrt(dv[0] ** 2 + dv[1] ** 2 + 1e-12)
+    h_step = jnp.minimum(1.0, lim.horizontal_accel_max_m_s2 * dt / dv_h)
+    dv = jnp.array(
+        [
+            dv[0] * h_step,
+            dv[1] * h_step,
+            jnp.clip(dv[2], -lim.vertical_accel_max_m_s2 * dt, lim.vertical_accel_max_m_s2 * dt),
+        ]
+    )
+    on = ref.motors_on > 0.5
+    return jnp.where(on, v_cmd_prev + dv, v_ned)
+
+
+def control(
+    gains: Gains,
+    lim: LimitsConfig,
+    integ_limit: float,
+    x: VehicleState,
+    cs: ControllerState,
+    ref: Reference,
+    dt: float,
+) -> tuple[ActuatorCommand, ControllerState]:
+    """One controller update (zero-order hold over the physics step)."""
+    roll, pitch, yaw = quat_to_euler(x.quat_wxyz)
+    v_ned = quat_to_dcm(x.quat_wxyz) @ x.vel_body_m_s
+    v_cmd = _velocity_demand(lim, ref, x.pos_ned_m, v_ned, cs.vel_cmd_ned_m_s, dt)
+    c, s = jnp.cos(yaw), jnp.sin(yaw)
+    to_heading = jnp.array([[c, s, 0.0], [-s, c, 0.0], [0.0, 0.0, 1.0]])
+    v_err = to_heading @ (v_ned - v_cmd)
+    v_cmd_h = to_heading @ v_cmd
+    k, u_trim, att_trim = _schedule(gains, v_cmd_h[0], v_cmd_h[2])
+    yaw_err = (
+        jnp.clip(jnp.arctan2(jnp.sin(yaw - ref.yaw_rad), jnp.cos(yaw - ref.yaw_rad)), -0.5, 0.5)
+        * ref.yaw_hold
+    )
+    yaw_rate_ff = (1.0 - ref.yaw_hold) * jnp.clip(
+        ref.yaw_rate_rad_s, -lim.yaw_rate_max_rad_s, lim.yaw_rate_max_rad_s
+    )
+    rate_err = x.omega_body_rad_s - jnp.array([0.0, 0.0, yaw_rate_ff])
+    dx = jnp.concatenate(
+        [v_err, rate_err, jnp.array([roll - att_trim[0], pitch - att_trim[1], yaw_err]), cs.integ]
+    )
+    u = u_trim - k @ dx
+    on = ref.motors_on > 0.5
+    integ = jnp.clip(cs.integ + dt * jnp.concatenate([v_err, yaw_err[None]]), -integ_limit, integ_limit)
+    cmd = ActuatorCommand(
+        rotor_rad_s=jnp.where(on, u[:N_ROTOR], 0.0), surface_rad=jnp.where(on, u[N_ROTOR:], 0.0)
+    )
+    return cmd, ControllerState(jnp.where(on, integ, 0.0), v_cmd)

@@ -1,0 +1,50 @@
+"""Wind: a steady component plus seeded Dryden-like turbulence (MIL-F-8785C low-altitude scales).
+
+Simplified relative to the Dryden spectra: each gust component is a first-order Gauss-Markov process
+(exact for the longitudinal Dryden component; the lateral and vertical ones are second order in the
+standard), expressed in NED axes rather than mean-wind axes, advanced once per physics step with a
+speed floor of 1 m/s so the gust field still evolves in hover. Rotational gusts are not modelled.
+With ``turbulence_sigma_m_s == 0`` (the default) the turbulence code is not even traced.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+
+from sitl.vehicle.params import FT_M, VehicleParams
+
+
+class WindState(NamedTuple):
+    key: jnp.ndarray  # (2,) uint32 PRNG key; the turbulence seed is part of the simulation state
+    gust_ned_m_s: jnp.ndarray  # (3,) current turbulence velocity
+
+
+def init_wind(seed: int) -> WindState:
+    return WindState(jax.random.PRNGKey(seed), jnp.zeros(3, dtype=jnp.float32))
+
+
+def dryden_scales(p: VehicleParams, height_m):
+    """Length scales (m) and intensities (m/s) of the horizontal and vertical gusts at ``height_m``."""
+    h_ft = jnp.clip(height_m, 3.0, 300.0) / FT_M
+    denom = 0.177 + 0.000823 * h_ft
+    l_w = jnp.maximum(h_ft * FT_M, p.turb_min_length_m)
+    l_u = jnp.maximum(h_ft / denom**1.2 * FT_M, p.turb_min_length_m)
+    sigma_w = p.turb_sigma_m_s
+    sigma_u = sigma_w / denom**0.4
+    return jnp.array([l_u, l_u, l_w]), jnp.array([sigma_u, sigma_u, sigma_w])
+
+
+def advance_wind(p: VehicleParams, ws: WindState, height_m, airspeed_m_s, dt: float):
+    """Step the gusts by ``dt``; returns (new state, total wind NED in m/s)."""
+    steady = jnp.asarray(p.wind_steady_ned, dtype=jnp.float32)
+    if p.turb_sigma_m_s == 0.0:
+        return ws, steady
+    length, sigma = dryden_scales(p, height_m)
+    decay = jnp.exp(-jnp.maximum(airspeed_m_s, 1.0) * dt / length)
+    key, sub = jax.random.split(ws.key)
+    noise = jax.random.normal(sub, (3,), dtype=jnp.float32)
+    gust = decay * ws.gust_ned_m_s + sigma * jnp.sqrt(1.0 - decay * decay) * noise
+    return WindState(key, gust), steady + gust

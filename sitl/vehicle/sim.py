@@ -1,0 +1,198 @@
+"""``VehicleSim``: the GUAM Lift+Cruise with its baseline controller, wind and ground, stepped at 200 Hz.
+
+The SITL calls ``advance(state, ref, n_steps)`` (a jitted ``lax.scan``); analyses batch the same step
+with ``jax.vmap`` (see ``step_fn``). Designed gains are cached on disk keyed by a hash of the config and
+the model sources, and JAX's persistent compilation cache is enabled, so a fresh process starts fast.
+Numbers are float32 (JAX's default): measured fast enough and accurate to well under a millimetre here.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import logging
+import os
+from dataclasses import dataclass
+from functools import partial
+from pathlib import Path
+from typing import Any, NamedTuple
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from sitl.vehicle import controller as ctl
+from sitl.vehicle.config import VehicleConfig, load_vehicle_config
+from sitl.vehicle.controller import ControllerState, Gains, Reference
+from sitl.vehicle.dynamics import VehicleState, specific_force_body, step
+from sitl.vehicle.environment import WindState, advance_wind, init_wind
+from sitl.vehicle.forces import quat_to_dcm
+from sitl.vehicle.params import VehicleParams, make_params
+from sitl.vehicle.trim import euler_to_quat
+
+log = logging.getLogger(__name__)
+
+CACHE_DIR = Path(os.environ.get("VTOL_CACHE_DIR", Path.home() / ".cache" / "vtol-landing"))
+_SOURCES = ("config.py", "params.py", "forces.py", "trim.py", "controller.py")
+
+
+def enable_compilation_cache() -> None:
+    """Turn on JAX's persistent compilation cache under CACHE_DIR/jax (idempotent)."""
+    path = CACHE_DIR / "jax"
+    path.mkdir(parents=True, exist_ok=True)
+    jax.config.update("jax_compilation_cache_dir", str(path))
+    jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.2)
+
+
+class SimState(NamedTuple):
+    """Everything that evolves: vehicle, controller memory, wind (with its PRNG key) and the step count."""
+
+    step_index: jnp.ndarray  # () int32, t = step_index * dt
+    vehicle: VehicleState
+    ctrl: ControllerState
+    wind: WindState
+    wind_ned_m_s: jnp.ndarray  # (3,) wind used in the last step
+
+
+@dataclass(frozen=True)
+class Observation:
+    """Truth read-out of one SimState (numpy / float)."""
+
+    t_s: float
+    pos_ned_m: np.ndarray
+    vel_ned_m_s: np.ndarray
+    vel_body_m_s: np.ndarray
+    quat_wxyz: np.ndarray
+    euler_rad: np.ndarray  # roll, pitch, yaw
+    omega_body_rad_s: np.ndarray
+    specific_force_body_m_s2: np.ndarray
+    on_ground: bool  # any gear point in contact
+    height_agl_m: float  # height of the lowest gear point above the ground (negative while compressed)
+    rotor_speed_rad_s: np.ndarray  # (9,)
+
+
+def _gains_path(cfg: VehicleConfig) -> Path:
+    h = hashlib.sha256(cfg.model_dump_json().encode())
+    here = Path(__file__).parent
+    for name in _SOURCES:
+        h.update((here / name).read_bytes())
+    return CACHE_DIR / "gains" / f"{h.hexdigest()[:24]}.npz"
+
+
+def load_or_design_gains(p: VehicleParams, cfg: VehicleConfig) -> Gains:
+    """Designed gains from the disk cache, or design them (trim + LQR) and store them."""
+    path = _gains_path(cfg)
+    if path.is_file():
+        with np.load(path) as z:
+            return Gains(**{f: z[f] for f in Gains._fields})
+    gains = ctl.design_gains(p, cfg.controller)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_suffix(f".{os.getpid()}.tmp.npz")
+    np.savez(tmp, **gains._asdict())
+    tmp.replace(path)
+    log.info("designed gains at %d trim points, cached in %s", gains.k.shape[0] * gains.k.shape[1], path)
+    return gains
+
+
+def sim_step(p: VehicleParams, gains: Gains, cfg: VehicleConfig, s: SimState, ref: Reference) -> SimState:
+    """One 200 Hz step: wind, controller, vehicle (pure; vmap it for many vehicles)."""
+    dt = cfg.dt_s
+    x = s.vehicle
+    height = -x.pos_ned_m[2]
+    airspeed = jnp.sqrt(jnp.sum((x.vel_body_m_s - quat_to_dcm(x.quat_wxyz).T @ s.wind_ned_m_s) ** 2) + 1e-6)
+    wind_state, wind_ned = advance_wind(p, s.wind, height, airspeed, dt)
+    cmd, ctrl_state = ctl.control(gains, cfg.limits, cfg.controller.integrator_limit, x, s.ctrl, ref, dt)
+    x_next = step(p, x, cmd, wind_ned, dt)
+    return SimState(s.step_index + 1, x_next, ctrl_state, wind_state, wind_ned)
+
+
+class VehicleSim:
+    """Loads ``configs/vehicle.yaml`` (with dotted ``overrides``), designs or loads the controller gains."""
+
+    def __init__(self, config_path: str | Path | None = None, overrides: dict[str, Any] | None = None):
+        enable_compilation_cache()
+        self.config = load_vehicle_config(config_path, overrides)
+        self.params = make_params(self.config)
+        self.gains = load_or_design_gains(self.params, self.config)
+        self.dt_s = self.config.dt_s
+        self._advance = jax.jit(self._advance_impl, static_argnums=2)
+        self._observe = jax.jit(self._observe_impl)
+
+    @property
+    def hover_rotor_speed_rad_s(self) -> np.ndarray:
+        """Trimmed lift-rotor speeds at hover (first grid point: 0 m/s forward, 0 m/s vertical)."""
+        j = int(np.argmin(np.abs(self.gains.climbs_m_s)))
+        return self.gains.u_trim[0, j, :9].copy()
+
+    def step_fn(self, s: SimState, ref: Reference) -> SimState:
+        """The pure single step (for ``jax.vmap``/``jax.grad``)."""
+        return sim_step(self.params, self.gains, self.config, s, ref)
+
+    def _advance_impl(self, s: SimState, ref: Reference, n_steps: int) -> SimState:
+        return jax.lax.scan(lambda c, _: (self.step_fn(c, ref), None), s, None, length=n_steps)[0]
+
+    def advance(self, state: SimState, ref: Reference, n_steps: int) -> SimState:
+        """Advance ``n_steps`` physics steps of ``dt_s`` under a constant reference (jitted, n_steps static)."""
+        return self._advance(state, ref, int(n_steps))
+
+    def _make_state(self, pos, yaw, seed, airborne: bool) -> SimState:
+        j = int(np.argmin(np.abs(self.gains.climbs_m_s)))
+        roll, pitch = self.gains.att_trim[0, j] if airborne else (0.0, 0.0)
+        rotor = self.gains.u_trim[0, j, :9] if airborne else np.zeros(9)
+        f32 = partial(jnp.asarray, dtype=jnp.float32)
+        veh = VehicleState(
+            pos_ned_m=f32(pos),
+            vel_body_m_s=f32(np.zeros(3)),
+            quat_wxyz=f32(euler_to_quat(roll, pitch, yaw)),
+            omega_body_rad_s=f32(np.zeros(3)),
+            rotor_rad_s=f32(rotor),
+            surface_rad=f32(np.zeros(5)),
+        )
+        ctrl_state = ControllerState(f32(np.zeros(ctl.N_INTEG)), f32(np.zeros(3)))
+        return SimState(
+            jnp.asarray(0, dtype=jnp.int32),
+            veh,
+            ctrl_state,
+            init_wind(int(seed)),
+            f32(self.params.wind_steady_ned),
+        )
+
+    def hover_state(self, pos_ned_m, yaw_rad: float, seed: int = 0) -> SimState:
+        """Trimmed hover at ``pos_ned_m`` with heading ``yaw_rad``; ``seed`` seeds the turbulence."""
+        return self._make_state(np.asarray(pos_ned_m, dtype=float), yaw_rad, seed, airborne=True)
+
+    def ground_state(self, pos_ned_m, yaw_rad: float, seed: int = 0) -> SimState:
+        """Resting on the gear at ``pos_ned_m``'s north/east (down is set from the static gear deflection)."""
+        g = self.config.gear
+        deflection = self.params.mass_kg * self.params.gravity_m_s2 / (4 * g.stiffness_n_m)
+        pos = np.asarray(pos_ned_m, dtype=float).copy()
+        pos[2] = -(g.height_m - deflection)
+        return self._make_state(pos, yaw_rad, seed, airborne=False)
+
+    def _observe_impl(self, s: SimState):
+        x = s.vehicle
+        dcm = quat_to_dcm(x.quat_wxyz)
+        gear_down = x.pos_ned_m[2] + self.params.gear_pos_m @ dcm[2]
+        return dict(
+            vel_ned=dcm @ x.vel_body_m_s,
+            euler=jnp.stack(ctl.quat_to_euler(x.quat_wxyz)),
+            f_spec=specific_force_body(self.params, x, s.wind_ned_m_s),
+            gear_down_max=jnp.max(gear_down),
+        )
+
+    def observe(self, state: SimState) -> Observation:
+        """Numpy truth of ``state`` (one vehicle)."""
+        o = {k: np.asarray(v, dtype=float) for k, v in self._observe(state).items()}
+        x = state.vehicle
+        return Observation(
+            t_s=int(state.step_index) * self.dt_s,
+            pos_ned_m=np.asarray(x.pos_ned_m, dtype=float),
+            vel_ned_m_s=o["vel_ned"],
+            vel_body_m_s=np.asarray(x.vel_body_m_s, dtype=float),
+            quat_wxyz=np.asarray(x.quat_wxyz, dtype=float),
+            euler_rad=o["euler"],
+            omega_body_rad_s=np.asarray(x.omega_body_rad_s, dtype=float),
+            specific_force_body_m_s2=o["f_spec"],
+            on_ground=bool(o["gear_down_max"] > 0.0),
+            height_agl_m=float(-o["gear_down_max"]),
+            rotor_speed_rad_s=np.asarray(x.rotor_rad_s, dtype=float),
+        )
