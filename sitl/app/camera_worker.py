@@ -1,0 +1,102 @@
+"""Renders, encodes and publishes camera frames in a worker thread, so the 200 Hz physics never waits
+for the renderer in realtime (a frame due while the previous one is still rendering is dropped and
+counted). In lockstep the sim loop waits for each frame (``submit(..., wait=True)``)."""
+
+from __future__ import annotations
+
+import logging
+import threading
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+log = logging.getLogger(__name__)
+
+
+@dataclass(frozen=True)
+class FrameJob:
+    seq: int
+    t_s: float
+    pos_ned_m: np.ndarray
+    quat_wxyz: np.ndarray
+    vel_ned_m_s: np.ndarray
+    omega_body_rad_s: np.ndarray
+
+
+@dataclass(frozen=True)
+class FrameInfo:
+    """What the truth needs of the newest published frame."""
+
+    seq: int
+    t_s: float
+    pad_box_px: tuple[float, float, float, float] | None
+
+
+class CameraWorker:
+    def __init__(self, camera, publish: Callable[[bytes, bytes], None]) -> None:
+        self.camera = camera
+        self._publish = publish
+        self._cond = threading.Condition()
+        self._job: FrameJob | None = None
+        self._busy = False
+        self._stop = False
+        self.latest: FrameInfo | None = None
+        self.published = 0
+        self.dropped = 0
+        self.errors = 0
+        self._thread = threading.Thread(target=self._run, name="camera-worker", daemon=True)
+        self._thread.start()
+
+    def submit(self, job: FrameJob, wait: bool, timeout_s: float = 30.0) -> bool:
+        """Queue a frame; False (dropped) when the worker is still busy and ``wait`` is False."""
+        with self._cond:
+            if self._busy and not wait:
+                self.dropped += 1
+                return False
+            if not self._cond.wait_for(lambda: not self._busy, timeout=timeout_s):
+                self.dropped += 1
+                return False
+            self._job, self._busy = job, True
+            self._cond.notify_all()
+            if wait:
+                return self._cond.wait_for(lambda: not self._busy, timeout=timeout_s)
+            return True
+
+    def set_condition(self, name: str, seed: int) -> None:
+        with self._cond:
+            self._cond.wait_for(lambda: not self._busy, timeout=30.0)
+            self.camera.set_condition(name, seed)
+
+    def _run(self) -> None:
+        while True:
+            with self._cond:
+                self._cond.wait_for(lambda: self._job is not None or self._stop)
+                if self._stop:
+                    return
+                job = self._job
+                self._job = None
+            try:
+                self._render(job)
+            except Exception:  # a renderer failure must not kill the simulator; it is logged and counted
+                self.errors += 1
+                log.exception("camera frame %d failed", job.seq)
+            with self._cond:
+                self._busy = False
+                self._cond.notify_all()
+
+    def _render(self, job: FrameJob) -> None:
+        frame = self.camera.render(
+            job.pos_ned_m, job.quat_wxyz, job.vel_ned_m_s, job.omega_body_rad_s, job.t_s
+        )
+        payload, header = self.camera.encode(frame, job.seq, int(round(job.t_s * 1e6)))
+        self._publish(payload, header.encode())
+        box = None if frame.pad_box_px is None else tuple(float(x) for x in frame.pad_box_px)
+        self.latest = FrameInfo(job.seq, job.t_s, box)
+        self.published += 1
+
+    def close(self) -> None:
+        with self._cond:
+            self._stop = True
+            self._cond.notify_all()
+        self._thread.join(timeout=5.0)

@@ -1,0 +1,93 @@
+"""Builds the process from its config: links first (so a busy port fails fast), then Zenoh, the vehicle
+(gain design/JIT), the camera, and a warm-up step so the first tick does not stall on compilation."""
+
+from __future__ import annotations
+
+import logging
+
+from msgs.keys import InstancePorts, Keys
+from sitl.app.config import SitlConfig
+from sitl.app.runner import SitlProcess
+from sitl.app.zenoh_io import SitlZenoh, ZenohError
+from sitl.mavlink.endpoint import MavlinkEndpoint
+from sitl.mavlink.link import LinkError, MavLink, read_signing_key
+from sitl.mavlink.telemetry import Home
+
+log = logging.getLogger(__name__)
+
+
+class LaunchError(RuntimeError):
+    """The process cannot start (port in use, missing module or file); one line for the user."""
+
+
+def _links(cfg: SitlConfig, ports: InstancePorts) -> dict[str, MavLink]:
+    m = cfg.mavlink
+    key = read_signing_key(m.gcs_signing_key_file) if m.gcs_signing_key_file else None
+    off = MavLink("offboard", ports.sysid, 1, (m.bind_host, m.local_offboard_port),
+                  (m.peer_host, m.offboard_port or ports.mavlink_offboard_port))  # fmt: skip
+    try:
+        gcs = MavLink("gcs", ports.sysid, 1, (m.bind_host, m.local_gcs_port),
+                      (m.peer_host, m.gcs_port or ports.mavlink_gcs_port), signing_key=key)  # fmt: skip
+    except LinkError:
+        off.close()
+        raise
+    return {"offboard": off, "gcs": gcs}
+
+
+def _camera(cfg: SitlConfig):
+    try:
+        from sitl.camera import Camera
+    except ImportError as exc:
+        raise LaunchError(f"camera renderer not available ({exc}); start with --no-camera") from None
+    try:
+        return Camera.from_config(
+            cfg.camera_config, cfg.world_config, condition=cfg.scenario.condition, seed=cfg.scenario.seed
+        )
+    except (ValueError, FileNotFoundError, KeyError) as exc:
+        raise LaunchError(f"camera: {exc}") from None
+
+
+def _pad_ned(cfg: SitlConfig) -> tuple[float, float, float]:
+    try:
+        from sitl.world.config import load_world_config
+    except ImportError:
+        return (0.0, 0.0, 0.0)
+    pad = load_world_config(cfg.world_config).pad
+    return (pad.north_m, pad.east_m, 0.0)
+
+
+def build(cfg: SitlConfig, ports: InstancePorts, keys: Keys) -> tuple[SitlProcess, MavlinkEndpoint]:
+    try:
+        links = _links(cfg, ports)
+    except LinkError as exc:
+        raise LaunchError(str(exc)) from None
+    zenoh_port = cfg.zenoh.port or ports.zenoh_port
+    proc = None
+    try:
+        from sitl.vehicle import VehicleSim
+
+        listen = f"tcp/{cfg.zenoh.listen_host}:{zenoh_port}"
+        zen = SitlZenoh(
+            keys, listen, list(cfg.zenoh.connect), on_ack=lambda a: proc.gate.push_ack(a) if proc else None
+        )
+        camera = _camera(cfg) if cfg.scenario.camera else None
+        vehicle = VehicleSim(cfg.vehicle_config)
+        proc = SitlProcess(cfg, vehicle, camera, zen, _pad_ned(cfg))
+    except ZenohError as exc:
+        for link in links.values():
+            link.close()
+        raise LaunchError(str(exc)) from None
+    except ValueError as exc:
+        for link in links.values():
+            link.close()
+        raise LaunchError(str(exc)) from None
+    home = Home(cfg.home.lat_deg, cfg.home.lon_deg, cfg.home.alt_amsl_m)
+    endpoint = MavlinkEndpoint(
+        proc, links, cfg.mavlink.rates_hz.model_dump(), home, ports.sysid, cfg.mavlink.mav_type
+    )
+    proc.endpoint = endpoint
+    proc.warm_up()
+    log.info("MAVLink offboard -> %s:%d, gcs -> %s:%d; Zenoh %s; keys %s; clock %s",
+             cfg.mavlink.peer_host, links["offboard"].peer[1], cfg.mavlink.peer_host, links["gcs"].peer[1],
+             f"tcp/{cfg.zenoh.listen_host}:{zenoh_port}", keys.prefix, cfg.clock.mode.value)  # fmt: skip
+    return proc, endpoint

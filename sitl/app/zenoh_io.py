@@ -1,0 +1,85 @@
+"""The SITL's Zenoh edge: a peer session listening on its port, truth/camera publishers, the sim-control
+queryable (polled by the sim loop, so a long reset never blocks Zenoh's threads) and the FrameAck
+subscriber feeding the lockstep gate."""
+
+from __future__ import annotations
+
+import json
+import logging
+from collections.abc import Callable
+
+import zenoh
+
+from msgs.errors import MessageError
+from msgs.keys import Keys
+from msgs.lockstep import FrameAck
+from msgs.sim import SimControlReply, SimControlRequest
+
+log = logging.getLogger(__name__)
+
+
+class ZenohError(RuntimeError):
+    """The session could not be opened (port in use, bad endpoint); the message names the endpoint."""
+
+
+def peer_config(listen: list[str], connect: list[str]) -> zenoh.Config:
+    """Peer mode, multicast scouting off, explicit endpoints only (DESIGN.md: loopback by default)."""
+    conf = zenoh.Config()
+    conf.insert_json5("mode", '"peer"')
+    conf.insert_json5("scouting/multicast/enabled", "false")
+    conf.insert_json5("listen/endpoints", json.dumps(listen))
+    conf.insert_json5("connect/endpoints", json.dumps(connect))
+    return conf
+
+
+class SitlZenoh:
+    def __init__(
+        self, keys: Keys, listen_endpoint: str, connect: list[str], on_ack: Callable[[FrameAck], None]
+    ) -> None:
+        self.keys = keys
+        try:
+            self.session = zenoh.open(peer_config([listen_endpoint], connect))
+        except zenoh.ZError as exc:
+            raise ZenohError(f"Zenoh: cannot listen on {listen_endpoint} ({exc})") from None
+        self._truth = self.session.declare_publisher(keys.sim_truth)
+        self._camera = self.session.declare_publisher(
+            keys.camera_image, congestion_control=zenoh.CongestionControl.DROP, express=True
+        )
+        self._control = self.session.declare_queryable(keys.sim_control)
+        self.bad_acks = 0
+
+        def _ack(sample: zenoh.Sample) -> None:
+            try:
+                on_ack(FrameAck.decode(sample.payload.to_bytes()))
+            except MessageError as exc:
+                self.bad_acks += 1
+                log.warning("ignored a bad frame ack: %s", exc)
+
+        self._ack_sub = self.session.declare_subscriber(keys.sim_frame_ack, _ack)
+
+    def publish_truth(self, payload: bytes) -> None:
+        self._truth.put(payload)
+
+    def publish_frame(self, payload: bytes, header_json: bytes) -> None:
+        self._camera.put(payload, attachment=header_json)
+
+    def poll_control(self) -> tuple[zenoh.Query, SimControlRequest | None, str | None] | None:
+        """The next pending control query with its decoded request (or the decode error), or None."""
+        q = self._control.try_recv()
+        if q is None:
+            return None
+        raw = q.payload.to_bytes() if q.payload is not None else b""
+        try:
+            return q, SimControlRequest.decode(raw), None
+        except MessageError as exc:
+            return q, None, str(exc)
+
+    @staticmethod
+    def reply(query: zenoh.Query, reply: SimControlReply) -> None:
+        try:
+            query.reply(query.key_expr, reply.encode())
+        finally:
+            query.drop()
+
+    def close(self) -> None:
+        self.session.close()

@@ -1,0 +1,327 @@
+"""The autopilot's MAVLink endpoint: commands with COMMAND_ACK, offboard setpoints, parameters, streams.
+
+Two links (offboard API and ground station), one receive thread, one wall-clock heartbeat thread (1 Hz in
+every clock mode: MAVSDK drops a link after 3 s of wall time without one), and ``tick(snapshot)`` called by
+the sim loop to send the telemetry streams that are due in sim time. Commands act on the autopilot
+through a ``Host`` (the process), under its lock, at the sim time the host reports.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import select
+import struct
+import threading
+import time
+from collections import Counter
+from collections.abc import Callable
+from typing import Protocol
+
+from pymavlink.dialects.v20 import common as mavlink2
+
+from sitl.autopilot import (
+    Autopilot,
+    FlightMode,
+    OffboardSetpoint,
+    ParamError,
+    ParamType,
+    Result,
+    SetpointKind,
+    VehicleView,
+    mode_from_px4,
+)
+from sitl.mavlink import telemetry
+from sitl.mavlink.link import MavLink
+
+log = logging.getLogger(__name__)
+
+FORCE_MAGIC = 21196  # ARM_DISARM param2 that forces arm/disarm (PX4/MAVLink convention)
+HEARTBEAT_PERIOD_S = 1.0
+PROMPT_HEARTBEAT_MIN_GAP_S = 0.2  # a mode change is reported at once, but never faster than this
+IGNORE_POS, IGNORE_VEL, IGNORE_ACC, IGNORE_YAW, IGNORE_YAW_RATE = 0x7, 0x38, 0x1C0, 0x400, 0x800
+BODY_FRAMES = (mavlink2.MAV_FRAME_BODY_NED, mavlink2.MAV_FRAME_BODY_FRD)
+CAPABILITIES = (
+    mavlink2.MAV_PROTOCOL_CAPABILITY_MAVLINK2
+    | mavlink2.MAV_PROTOCOL_CAPABILITY_COMMAND_INT
+    | mavlink2.MAV_PROTOCOL_CAPABILITY_PARAM_FLOAT
+    | mavlink2.MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_BYTEWISE
+    | mavlink2.MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_LOCAL_NED
+)
+FLIGHT_SW_VERSION = (1 << 24) | (15 << 16) | (0 << 8) | 255  # reports itself as PX4 v1.15.0 release
+
+
+class Host(Protocol):
+    """What the endpoint needs from the process (the sim loop owns the vehicle and the autopilot)."""
+
+    lock: threading.RLock
+    autopilot: Autopilot
+
+    def view(self) -> VehicleView: ...  # latest vehicle view; called with ``lock`` held
+
+    def on_setpoint(self, sp: OffboardSetpoint) -> None: ...  # called with ``lock`` held
+
+
+def decode_setpoint(msg: mavlink2.MAVLink_message) -> OffboardSetpoint | None:
+    """SET_POSITION_TARGET_LOCAL_NED -> setpoint, or None for combinations not flown here."""
+    mask, frame = msg.type_mask, msg.coordinate_frame
+    use_pos, use_vel = (mask & IGNORE_POS) != IGNORE_POS, (mask & IGNORE_VEL) != IGNORE_VEL
+    yaw = msg.yaw if not mask & IGNORE_YAW else math.nan
+    yaw_rate = msg.yaw_rate if not mask & IGNORE_YAW_RATE else math.nan
+    if frame == mavlink2.MAV_FRAME_LOCAL_NED and use_pos:
+        return OffboardSetpoint(SetpointKind.POS_NED, (msg.x, msg.y, msg.z), yaw, yaw_rate)
+    if frame == mavlink2.MAV_FRAME_LOCAL_NED and use_vel:
+        return OffboardSetpoint(SetpointKind.VEL_NED, (msg.vx, msg.vy, msg.vz), yaw, yaw_rate)
+    if frame in BODY_FRAMES and use_vel and not use_pos:
+        return OffboardSetpoint(SetpointKind.VEL_BODY, (msg.vx, msg.vy, msg.vz), yaw, yaw_rate)
+    return None
+
+
+def encode_param_value(value: float, ptype: ParamType) -> float:
+    """PX4's bytewise encoding: an INT32 travels as the float with the same bytes."""
+    if ptype is ParamType.INT32:
+        return struct.unpack("<f", struct.pack("<i", int(value)))[0]
+    return float(value)
+
+
+def decode_param_value(value: float, ptype: int) -> float:
+    if ptype == ParamType.INT32:
+        return float(struct.unpack("<i", struct.pack("<f", value))[0])
+    return float(value)
+
+
+class MavlinkEndpoint:
+    def __init__(self, host: Host, links: dict[str, MavLink], rates_hz: dict[str, float], home: telemetry.Home,
+                 sysid: int, mav_type: int) -> None:  # fmt: skip
+        self.host, self.links, self.home = host, links, home
+        self.sysid, self.mav_type = sysid, mav_type
+        self.default_rates_hz = dict(rates_hz)
+        self.schedules = {name: telemetry.StreamSchedule(rates_hz) for name in links}
+        self.stats: Counter[str] = Counter()
+        self._mode_armed: tuple[FlightMode, bool] = (host.autopilot.mode, host.autopilot.armed)
+        self._last_heartbeat_wall_s = 0.0
+        self._hb_lock = threading.Lock()
+        self._stop = threading.Event()
+        self._threads: list[threading.Thread] = []
+        self._snapshot: telemetry.Snapshot | None = None
+        self._handlers: dict[str, Callable[[MavLink, mavlink2.MAVLink_message], None]] = {
+            "COMMAND_LONG": self._on_command_long,
+            "COMMAND_INT": self._on_command_int,
+            "SET_POSITION_TARGET_LOCAL_NED": self._on_setpoint,
+            "PARAM_REQUEST_LIST": self._on_param_list,
+            "PARAM_REQUEST_READ": self._on_param_read,
+            "PARAM_SET": self._on_param_set,
+        }
+
+    # ---- threads -------------------------------------------------------------------------------
+    def start(self) -> None:
+        for target, name in ((self._rx_loop, "mavlink-rx"), (self._heartbeat_loop, "mavlink-heartbeat")):
+            t = threading.Thread(target=target, name=name, daemon=True)
+            t.start()
+            self._threads.append(t)
+
+    def stop(self) -> None:
+        self._stop.set()
+        for t in self._threads:
+            t.join(timeout=2.0)
+        for link in self.links.values():
+            link.close()
+
+    def _rx_loop(self) -> None:
+        socks = {link.sock: link for link in self.links.values()}
+        while not self._stop.is_set():
+            try:
+                ready, _, _ = select.select(list(socks), [], [], 0.05)
+            except (OSError, ValueError):
+                return  # sockets closed on shutdown
+            for sock in ready:
+                link = socks[sock]
+                link.receive(lambda m, link=link: self._dispatch(link, m))
+
+    def _heartbeat_loop(self) -> None:
+        while not self._stop.wait(
+            max(0.0, self._last_heartbeat_wall_s + HEARTBEAT_PERIOD_S - time.monotonic())
+        ):
+            if time.monotonic() - self._last_heartbeat_wall_s >= HEARTBEAT_PERIOD_S - 1e-3:
+                self.send_heartbeat()
+
+    def send_heartbeat(self) -> None:
+        with self._hb_lock:
+            mode, armed = self._mode_armed
+            for link in self.links.values():
+                link.send(telemetry.heartbeat(link.mav, self.mav_type, armed, mode))
+            self._last_heartbeat_wall_s = time.monotonic()
+
+    # ---- telemetry (sim loop) -----------------------------------------------------------------
+    def tick(self, snap: telemetry.Snapshot) -> None:
+        """Send what is due at ``snap.t_s``; report a mode/arming change by a prompt heartbeat."""
+        self._snapshot = snap
+        if (snap.mode, snap.armed) != self._mode_armed:
+            self._mode_armed = (snap.mode, snap.armed)
+            if time.monotonic() - self._last_heartbeat_wall_s >= PROMPT_HEARTBEAT_MIN_GAP_S:
+                self.send_heartbeat()
+        for name, link in self.links.items():
+            for msg_name in self.schedules[name].due(snap.t_s):
+                link.send(telemetry.build(msg_name, link.mav, snap, self.home))
+
+    def send_now(self, snap: telemetry.Snapshot, names: tuple[str, ...]) -> None:
+        """Send ``names`` for ``snap`` on every link now (lockstep: the pose a frame was rendered from)."""
+        self._snapshot = snap
+        for link in self.links.values():
+            for msg_name in names:
+                link.send(telemetry.build(msg_name, link.mav, snap, self.home))
+
+    def rewind(self) -> None:
+        for s in self.schedules.values():
+            s.rewind()
+
+    # ---- dispatch -----------------------------------------------------------------------------
+    def _dispatch(self, link: MavLink, msg: mavlink2.MAVLink_message) -> None:
+        handler = self._handlers.get(msg.get_type())
+        if handler is None:
+            self.stats["ignored"] += 1
+            return
+        target = getattr(msg, "target_system", 0)
+        if target not in (0, self.sysid):
+            self.stats["wrong_sysid"] += 1
+            return
+        try:
+            handler(link, msg)
+        except Exception:  # a handler bug must never take the link down; it is logged with its message
+            self.stats["handler_errors"] += 1
+            log.exception("error handling %s on %s link", msg.get_type(), link.name)
+
+    def _ack(self, link: MavLink, msg: mavlink2.MAVLink_message, command: int, result: Result) -> None:
+        hdr = msg.get_header()
+        link.send(link.mav.command_ack_encode(command, int(result), 0, 0, hdr.srcSystem, hdr.srcComponent))
+        self.stats[f"ack_{result.name.lower()}"] += 1
+
+    def _on_command_long(self, link: MavLink, msg: mavlink2.MAVLink_message) -> None:
+        params = (msg.param1, msg.param2, msg.param3, msg.param4, msg.param5, msg.param6, msg.param7)
+        self._ack(link, msg, msg.command, self._command(link, msg.command, params))
+
+    def _on_command_int(self, link: MavLink, msg: mavlink2.MAVLink_message) -> None:
+        params = (msg.param1, msg.param2, msg.param3, msg.param4, float(msg.x), float(msg.y), msg.z)
+        self._ack(link, msg, msg.command, self._command(link, msg.command, params))
+
+    def _command(self, link: MavLink, command: int, p: tuple[float, ...]) -> Result:
+        C = mavlink2
+        if command == C.MAV_CMD_REQUEST_MESSAGE:
+            return self._send_requested(link, int(p[0]) if math.isfinite(p[0]) else -1)
+        if command == C.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES:
+            return self._send_requested(link, C.MAVLINK_MSG_ID_AUTOPILOT_VERSION)
+        if command == C.MAV_CMD_GET_HOME_POSITION:
+            return self._send_requested(link, C.MAVLINK_MSG_ID_HOME_POSITION)
+        if command == C.MAV_CMD_SET_MESSAGE_INTERVAL:
+            return self._set_interval(link, p[0], p[1])
+        with self.host.lock:
+            ap, view = self.host.autopilot, self.host.view()
+            if command == C.MAV_CMD_COMPONENT_ARM_DISARM:
+                force = int(p[1]) == FORCE_MAGIC if math.isfinite(p[1]) else False
+                result, why = ap.arm(view, force) if p[0] == 1 else ap.disarm(view, force)
+            elif command == C.MAV_CMD_DO_SET_MODE:
+                result, why = self._set_mode(ap, view, p)
+            elif command == C.MAV_CMD_NAV_TAKEOFF:
+                alt = (
+                    p[6] - self.home.alt_amsl_m
+                    if math.isfinite(p[6]) and p[6] > self.home.alt_amsl_m
+                    else None
+                )
+                result, why = ap.takeoff(view, alt)
+            elif command == C.MAV_CMD_NAV_LAND:
+                result, why = ap.land(view)
+            elif command == C.MAV_CMD_NAV_LOITER_UNLIM:
+                result, why = ap.set_mode(FlightMode.HOLD, view)
+            else:
+                result, why = Result.UNSUPPORTED, "command not supported"
+            self._mode_armed = (ap.mode, ap.armed)
+        log.info("command %d on %s link: %s (%s)", command, link.name, result.name, why)
+        return result
+
+    @staticmethod
+    def _set_mode(ap: Autopilot, view: VehicleView, p: tuple[float, ...]) -> tuple[Result, str]:
+        if (
+            not all(math.isfinite(x) for x in p[:3])
+            or not int(p[0]) & mavlink2.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
+        ):
+            return Result.DENIED, "only custom (PX4) modes are supported"
+        mode = mode_from_px4(int(p[1]), int(p[2]))
+        if mode is None:
+            return Result.DENIED, f"mode main={int(p[1])} sub={int(p[2])} not available"
+        return ap.set_mode(mode, view)
+
+    def _send_requested(self, link: MavLink, msg_id: int) -> Result:
+        if msg_id == mavlink2.MAVLINK_MSG_ID_AUTOPILOT_VERSION:
+            link.send(link.mav.autopilot_version_encode(
+                CAPABILITIES, FLIGHT_SW_VERSION, 0, 0, 0, [0] * 8, [0] * 8, [0] * 8, 0x26AC, 0x11, 1000 + self.sysid))  # fmt: skip
+            return Result.ACCEPTED
+        name = telemetry.STREAM_IDS.get(msg_id)
+        if name is None:
+            return Result.DENIED
+        snap = self._snapshot
+        if name == "HOME_POSITION":
+            link.send(telemetry.home_position(link.mav, self.home, snap.t_s if snap else 0.0))
+        elif snap is None:
+            return Result.TEMPORARILY_REJECTED
+        else:
+            link.send(telemetry.build(name, link.mav, snap, self.home))
+        return Result.ACCEPTED
+
+    def _set_interval(self, link: MavLink, msg_id: float, interval_us: float) -> Result:
+        name = telemetry.STREAM_IDS.get(int(msg_id)) if math.isfinite(msg_id) else None
+        if name is None or not math.isfinite(interval_us):
+            return Result.DENIED
+        if interval_us == 0:
+            rate = self.default_rates_hz.get(name, 0.0)
+            interval_s = 1.0 / rate if rate > 0 else -1.0
+        else:
+            interval_s = -1.0 if interval_us < 0 else max(interval_us * 1e-6, 0.001)
+        self.schedules[link.name].set_interval(name, interval_s)
+        return Result.ACCEPTED
+
+    def _on_setpoint(self, link: MavLink, msg: mavlink2.MAVLink_message) -> None:
+        sp = decode_setpoint(msg)
+        if sp is None:
+            self.stats["setpoints_unsupported"] += 1
+            return
+        with self.host.lock:
+            self.host.on_setpoint(sp)
+
+    # ---- parameters ----------------------------------------------------------------------------
+    def _param_value(self, link: MavLink, name: str) -> None:
+        store = self.host.autopilot.params
+        spec = store.spec(name)
+        link.send(link.mav.param_value_encode(
+            name.encode(), encode_param_value(store[name], spec.type), int(spec.type), len(store.names()), store.index(name)))  # fmt: skip
+
+    def _on_param_list(self, link: MavLink, _msg: mavlink2.MAVLink_message) -> None:
+        for name in self.host.autopilot.params.names():
+            self._param_value(link, name)
+
+    def _on_param_read(self, link: MavLink, msg: mavlink2.MAVLink_message) -> None:
+        names = self.host.autopilot.params.names()
+        pid = msg.param_id.decode(errors="replace") if isinstance(msg.param_id, bytes) else str(msg.param_id)
+        if msg.param_index >= 0:
+            name = names[msg.param_index] if msg.param_index < len(names) else None
+        else:
+            name = pid if pid in names else None
+        if name is None:
+            self.stats["param_unknown"] += 1
+            return
+        self._param_value(link, name)
+
+    def _on_param_set(self, link: MavLink, msg: mavlink2.MAVLink_message) -> None:
+        pid = msg.param_id.decode(errors="replace") if isinstance(msg.param_id, bytes) else str(msg.param_id)
+        store = self.host.autopilot.params
+        if pid not in store.names():
+            self.stats["param_unknown"] += 1
+            log.warning("PARAM_SET of unknown parameter %r refused", pid)
+            return
+        try:
+            with self.host.lock:
+                store.set(pid, decode_param_value(msg.param_value, msg.param_type))
+            log.info("parameter %s set to %s", pid, store[pid])
+        except ParamError as exc:
+            self.stats["param_refused"] += 1
+            log.warning("PARAM_SET refused: %s", exc)
+        self._param_value(link, pid)  # the current value, changed or not, answers the set
