@@ -19,6 +19,9 @@ from bo_service.jobs import Job, run_job
 
 log = logging.getLogger(__name__)
 
+# Jobs exchange only small JSON records; Ray's default store would reserve a third of the RAM.
+LOCAL_OBJECT_STORE_BYTES = 128 * 1024**2
+
 Outcome = tuple[Job, dict[str, Any] | None, BaseException | None]
 
 
@@ -70,6 +73,8 @@ class RayExecutor(Executor):
             else:
                 ray.init(
                     num_cpus=cfg.workers,
+                    num_gpus=0,
+                    object_store_memory=LOCAL_OBJECT_STORE_BYTES,
                     include_dashboard=False,
                     log_to_driver=False,
                     configure_logging=False,

@@ -7,6 +7,7 @@ import json
 import pytest
 from conftest import journal_records
 
+from bo_service.analysis import status
 from bo_service.config import load_study_config
 from bo_service.journal import Study
 from bo_service.study import open_study
@@ -110,6 +111,5 @@ def test_cli_run_survives_a_torn_journal_line(tmp_path, bo_cli):
     assert sorted(r["index"] for r in after) == list(range(5))  # the torn one re-evaluated, once
     redone = next(r for r in after if r["index"] == records[-1]["index"])
     assert redone["params"] == records[-1]["params"]
-    status = bo_cli(["status", "--study", str(study), "--json"])
-    st = json.loads(status.stdout)
+    st = status(Study(study))
     assert st["observations"] == 5 and len(st["skipped_lines"]) == 1

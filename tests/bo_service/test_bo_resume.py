@@ -9,6 +9,8 @@ import time
 import pytest
 from conftest import journal_records, start_cli
 
+from bo_service.__main__ import main
+
 INIT, ITER = 3, 5
 
 
@@ -37,7 +39,7 @@ def test_sigkill_then_resume_equals_uninterrupted_run(tmp_path, workers):
     procs = []
     try:
         reference = tmp_path / "reference"
-        _run_to_end(_args(reference, workers), procs)
+        assert main(_args(reference, workers)) == 0  # in this process: the killed one is a child
         expected = _evals_by_index(reference)
         assert [i for i, _, _ in expected] == list(range(INIT + ITER))
 
