@@ -99,6 +99,7 @@ class MavlinkEndpoint:
         self.schedules = {name: telemetry.StreamSchedule(rates_hz) for name in links}
         self.stats: Counter[str] = Counter()
         self._mode_armed: tuple[FlightMode, bool] = (host.autopilot.mode, host.autopilot.armed)
+        self._sent_mode_armed: tuple[FlightMode, bool] | None = None
         self._last_heartbeat_wall_s = 0.0
         self._hb_lock = threading.Lock()
         self._stop = threading.Event()
@@ -139,15 +140,16 @@ class MavlinkEndpoint:
                 link.receive(lambda m, link=link: self._dispatch(link, m))
 
     def _heartbeat_loop(self) -> None:
-        while not self._stop.wait(
-            max(0.0, self._last_heartbeat_wall_s + HEARTBEAT_PERIOD_S - time.monotonic())
-        ):
-            if time.monotonic() - self._last_heartbeat_wall_s >= HEARTBEAT_PERIOD_S - 1e-3:
+        """1 Hz on the wall clock; a mode/arming change goes out at once (at most every 0.2 s)."""
+        while not self._stop.wait(0.05):
+            gap = time.monotonic() - self._last_heartbeat_wall_s
+            changed = self._mode_armed != self._sent_mode_armed
+            if gap >= HEARTBEAT_PERIOD_S - 0.025 or (changed and gap >= PROMPT_HEARTBEAT_MIN_GAP_S):
                 self.send_heartbeat()
 
     def send_heartbeat(self) -> None:
         with self._hb_lock:
-            mode, armed = self._mode_armed
+            mode, armed = self._sent_mode_armed = self._mode_armed
             for link in self.links.values():
                 link.send(telemetry.heartbeat(link.mav, self.mav_type, armed, mode))
             self._last_heartbeat_wall_s = time.monotonic()
@@ -156,10 +158,7 @@ class MavlinkEndpoint:
     def tick(self, snap: telemetry.Snapshot) -> None:
         """Send what is due at ``snap.t_s``; report a mode/arming change by a prompt heartbeat."""
         self._snapshot = snap
-        if (snap.mode, snap.armed) != self._mode_armed:
-            self._mode_armed = (snap.mode, snap.armed)
-            if time.monotonic() - self._last_heartbeat_wall_s >= PROMPT_HEARTBEAT_MIN_GAP_S:
-                self.send_heartbeat()
+        self._mode_armed = (snap.mode, snap.armed)  # the heartbeat thread reports a change promptly
         for name, link in self.links.items():
             for msg_name in self.schedules[name].due(snap.t_s):
                 link.send(telemetry.build(msg_name, link.mav, snap, self.home))
@@ -198,20 +197,30 @@ class MavlinkEndpoint:
 
     def _on_command_long(self, link: MavLink, msg: mavlink2.MAVLink_message) -> None:
         params = (msg.param1, msg.param2, msg.param3, msg.param4, msg.param5, msg.param6, msg.param7)
-        self._ack(link, msg, msg.command, self._command(link, msg.command, params))
+        self._answer(link, msg, params)
 
     def _on_command_int(self, link: MavLink, msg: mavlink2.MAVLink_message) -> None:
-        params = (msg.param1, msg.param2, msg.param3, msg.param4, float(msg.x), float(msg.y), msg.z)
-        self._ack(link, msg, msg.command, self._command(link, msg.command, params))
+        self._answer(
+            link, msg, (msg.param1, msg.param2, msg.param3, msg.param4, float(msg.x), float(msg.y), msg.z)
+        )
+
+    def _answer(self, link: MavLink, msg: mavlink2.MAVLink_message, params: tuple[float, ...]) -> None:
+        """ACK first, then any requested message (as PX4 does: clients wait for the ACK)."""
+        C = mavlink2
+        requested = {C.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES: C.MAVLINK_MSG_ID_AUTOPILOT_VERSION,
+                     C.MAV_CMD_GET_HOME_POSITION: C.MAVLINK_MSG_ID_HOME_POSITION}.get(msg.command)  # fmt: skip
+        if msg.command == C.MAV_CMD_REQUEST_MESSAGE:
+            requested = int(params[0]) if math.isfinite(params[0]) else -1
+        if requested is None:
+            self._ack(link, msg, msg.command, self._command(link, msg.command, params))
+            return
+        send = self._requested(link, requested)
+        self._ack(link, msg, msg.command, Result.ACCEPTED if send is not None else Result.DENIED)
+        if send is not None:
+            link.send(send)
 
     def _command(self, link: MavLink, command: int, p: tuple[float, ...]) -> Result:
         C = mavlink2
-        if command == C.MAV_CMD_REQUEST_MESSAGE:
-            return self._send_requested(link, int(p[0]) if math.isfinite(p[0]) else -1)
-        if command == C.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES:
-            return self._send_requested(link, C.MAVLINK_MSG_ID_AUTOPILOT_VERSION)
-        if command == C.MAV_CMD_GET_HOME_POSITION:
-            return self._send_requested(link, C.MAVLINK_MSG_ID_HOME_POSITION)
         if command == C.MAV_CMD_SET_MESSAGE_INTERVAL:
             return self._set_interval(link, p[0], p[1])
         with self.host.lock:
@@ -250,22 +259,18 @@ class MavlinkEndpoint:
             return Result.DENIED, f"mode main={int(p[1])} sub={int(p[2])} not available"
         return ap.set_mode(mode, view)
 
-    def _send_requested(self, link: MavLink, msg_id: int) -> Result:
+    def _requested(self, link: MavLink, msg_id: int) -> mavlink2.MAVLink_message | None:
+        """The message a REQUEST_MESSAGE asks for, or None when it cannot be given."""
         if msg_id == mavlink2.MAVLINK_MSG_ID_AUTOPILOT_VERSION:
-            link.send(link.mav.autopilot_version_encode(
-                CAPABILITIES, FLIGHT_SW_VERSION, 0, 0, 0, [0] * 8, [0] * 8, [0] * 8, 0x26AC, 0x11, 1000 + self.sysid))  # fmt: skip
-            return Result.ACCEPTED
+            return link.mav.autopilot_version_encode(
+                CAPABILITIES, FLIGHT_SW_VERSION, 0, 0, 0, [0] * 8, [0] * 8, [0] * 8, 0x26AC, 0x11, 1000 + self.sysid)  # fmt: skip
         name = telemetry.STREAM_IDS.get(msg_id)
-        if name is None:
-            return Result.DENIED
         snap = self._snapshot
         if name == "HOME_POSITION":
-            link.send(telemetry.home_position(link.mav, self.home, snap.t_s if snap else 0.0))
-        elif snap is None:
-            return Result.TEMPORARILY_REJECTED
-        else:
-            link.send(telemetry.build(name, link.mav, snap, self.home))
-        return Result.ACCEPTED
+            return telemetry.home_position(link.mav, self.home, snap.t_s if snap else 0.0)
+        if name is None or snap is None:
+            return None
+        return telemetry.build(name, link.mav, snap, self.home)
 
     def _set_interval(self, link: MavLink, msg_id: float, interval_us: float) -> Result:
         name = telemetry.STREAM_IDS.get(int(msg_id)) if math.isfinite(msg_id) else None
