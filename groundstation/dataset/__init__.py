@@ -1,0 +1,1 @@
+"""Helipad datasets in YOLO format: the synthetic generator and the HelipadCat importer."""

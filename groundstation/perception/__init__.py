@@ -1,0 +1,1 @@
+"""Detector tools of the ground station: training, evaluation, the uncertainty ensemble, make-model."""
