@@ -7,7 +7,6 @@ import logging
 
 from msgs.keys import InstancePorts, Keys
 from sitl.app.config import SitlConfig
-from sitl.app.runner import SitlProcess
 from sitl.app.zenoh_io import SitlZenoh, ZenohError
 from sitl.mavlink.endpoint import MavlinkEndpoint
 from sitl.mavlink.link import LinkError, MavLink, read_signing_key
@@ -56,7 +55,8 @@ def _pad_ned(cfg: SitlConfig) -> tuple[float, float, float]:
     return (pad.north_m, pad.east_m, 0.0)
 
 
-def build(cfg: SitlConfig, ports: InstancePorts, keys: Keys) -> tuple[SitlProcess, MavlinkEndpoint]:
+def build(cfg: SitlConfig, ports: InstancePorts, keys: Keys):
+    """(SitlProcess, MavlinkEndpoint). The vehicle (JAX) is imported only once the ports are ours."""
     try:
         links = _links(cfg, ports)
     except LinkError as exc:
@@ -64,12 +64,13 @@ def build(cfg: SitlConfig, ports: InstancePorts, keys: Keys) -> tuple[SitlProces
     zenoh_port = cfg.zenoh.port or ports.zenoh_port
     proc = None
     try:
-        from sitl.vehicle import VehicleSim
-
         listen = f"tcp/{cfg.zenoh.listen_host}:{zenoh_port}"
         zen = SitlZenoh(
             keys, listen, list(cfg.zenoh.connect), on_ack=lambda a: proc.gate.push_ack(a) if proc else None
         )
+        from sitl.app.runner import SitlProcess
+        from sitl.vehicle import VehicleSim
+
         camera = _camera(cfg) if cfg.scenario.camera else None
         vehicle = VehicleSim(cfg.vehicle_config)
         proc = SitlProcess(cfg, vehicle, camera, zen, _pad_ned(cfg))

@@ -146,6 +146,8 @@ class MavLink:
         ):
             self.stats["signature_rejected"] += self.mav.signing.reject_count - rejected_before
         # one datagram carries whole frames: a partial frame left in the buffer is garbage, drop it
+        if self.mav.buf_len() > 0:
+            self.stats["truncated"] += 1
         self._reset_parser()
         return good
 
