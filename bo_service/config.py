@@ -86,8 +86,12 @@ class LandingConfig(FrozenConfig):
         min_length=1,
         description="ground-station command prefix; {python} is this interpreter",
     )
-    train_extra_args: tuple[str, ...] = Field((), description="extra arguments appended to 'train'")
-    campaign_extra_args: tuple[str, ...] = Field((), description="extra arguments appended to 'campaign'")
+    train_extra_args: tuple[str, ...] = Field(
+        ("--no-progress",), description="extra arguments appended to 'train' (e.g. --epochs 3)"
+    )
+    campaign_extra_args: tuple[str, ...] = Field(
+        ("--no-progress",), description="extra arguments appended to 'campaign' (e.g. --workers 2)"
+    )
     step_timeout_s: float = Field(7200.0, gt=0.0, description="wall-clock limit of one train or campaign (s)")
 
 

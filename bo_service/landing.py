@@ -6,7 +6,7 @@ Both steps are ground-station subprocesses (interface 6), so the process boundar
     <command> campaign --model CKPT --condition c --trials N --seed S --report JOB/campaign_c.json --out JOB/campaign_c
 
 Idempotency: a step is finished when its report parses and holds what the next step needs (train: a
-checkpoint that exists; campaign: ``success_rate`` and ``trials``). A rerun after a crash reuses finished
+checkpoint that exists; campaign: ``complete`` not false, ``success_rate`` and all ``trials`` rows). A rerun after a crash reuses finished
 steps and redoes the others, deleting a half-written report first. Every step's output goes to
 ``JOB/<step>.log``. Children get PR_SET_PDEATHSIG (Linux) so a SIGKILLed service does not leave
 trainers running; on other systems they run to completion and their report is reused on the rerun.
@@ -68,11 +68,14 @@ def _checkpoint_path(job_dir: Path, report: Mapping[str, Any]) -> Path | None:
     return None
 
 
-def _campaign_done(report: Mapping[str, Any] | None) -> bool:
+def _campaign_done(report: Mapping[str, Any] | None, trials: int) -> bool:
+    """A finished campaign: the campaign writes its report after every trial, ``complete: false`` until
+    the last one, so a report left by an interrupted campaign is redone, not taken for a result."""
+    if not report or report.get("complete", True) is not True:
+        return False
+    rows = report.get("trials")
     return (
-        bool(report)
-        and isinstance(report.get("success_rate"), int | float)
-        and isinstance(report.get("trials"), list)
+        isinstance(report.get("success_rate"), int | float) and isinstance(rows, list) and len(rows) == trials
     )
 
 
@@ -138,7 +141,9 @@ def _condition_result(report: Mapping[str, Any], path: Path, wall_s: float, reus
     n = len(trials)
     if n == 0:
         raise JobError(f"campaign report {path} lists no trials")
-    successes = round(float(report["success_rate"]) * n)
+    successes = report.get("successes")
+    if not isinstance(successes, int) or isinstance(successes, bool):
+        successes = round(float(report["success_rate"]) * n)
     sim = report.get("sim_time_s")
     return ConditionResult(
         successes=float(successes),
@@ -155,7 +160,7 @@ def campaign_step(cfg: StudyConfig, model: Path, condition: str, job_dir: Path) 
     """One campaign with the study's seed (common random starts), or its finished report."""
     report_path = job_dir / f"campaign_{condition}.json"
     report = _read_report(report_path)
-    if _campaign_done(report):
+    if _campaign_done(report, cfg.trials):
         return _condition_result(report, report_path, 0.0, True)
     report_path.unlink(missing_ok=True)
     cmd = [*command_prefix(cfg), "campaign", "--model", str(model), "--condition", condition]
@@ -165,8 +170,10 @@ def campaign_step(cfg: StudyConfig, model: Path, condition: str, job_dir: Path) 
         cmd, job_dir / f"campaign_{condition}.log", cfg.landing.step_timeout_s, f"campaign {condition}"
     )
     report = _read_report(report_path)
-    if not _campaign_done(report):
-        raise JobError(f"campaign {condition}: exit status 0 but {report_path} lacks success_rate/trials")
+    if not _campaign_done(report, cfg.trials):
+        raise JobError(
+            f"campaign {condition}: exit status 0 but {report_path} is not a complete report of {cfg.trials} trials"
+        )
     return _condition_result(report, report_path, wall, False)
 
 

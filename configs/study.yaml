@@ -33,8 +33,8 @@ landing:
   data: data/synth
   init_model: models/helipad.pt
   command: ["{python}", "-m", "groundstation"]
-  train_extra_args: []
-  campaign_extra_args: []
+  train_extra_args: ["--no-progress"]        # e.g. add "--epochs", "3"
+  campaign_extra_args: ["--no-progress"]     # e.g. add "--workers", "2"
   step_timeout_s: 7200.0
 synthetic:
   optimum: {scale: 0.77, brightness: 0.66}

@@ -43,7 +43,7 @@ def train(argv: list[str]) -> int:
     p.add_argument("--scale", type=float, required=True)
     p.add_argument("--brightness", type=float, required=True)
     p.add_argument("--seed", type=int, required=True)
-    a = p.parse_args(argv)
+    a, _unknown = p.parse_known_args(argv)  # e.g. --no-progress, --workers
     if not Path(a.init).is_file():
         print(f"init checkpoint {a.init} not found", file=sys.stderr)
         return 2
@@ -74,7 +74,7 @@ def campaign(argv: list[str]) -> int:
     p.add_argument("--trials", type=int, required=True)
     p.add_argument("--seed", type=int, required=True)
     p.add_argument("--out", default=None)
-    a = p.parse_args(argv)
+    a, _unknown = p.parse_known_args(argv)  # e.g. --no-progress, --workers
     if _fail_once(f"campaign:{a.condition}"):
         print(f"simulated crash in campaign {a.condition}", file=sys.stderr)
         return 3

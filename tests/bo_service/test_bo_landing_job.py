@@ -118,3 +118,17 @@ def test_failed_job_is_not_journalled_and_the_study_resumes(tmp_path, landing_ov
     base_day = [a for a in _calls(calls) if a[0] == "campaign" and _flag(a, "--condition") == "day"
                 and _flag(a, "--model") == over["landing.init_model"]]  # fmt: skip
     assert len(base_day) == 1  # the baseline's finished day campaign was reused on resume
+
+
+def test_report_of_an_interrupted_campaign_is_redone(tmp_path, landing_over):
+    over, calls = landing_over
+    cfg = load_study_config(None, {**over, "conditions": ["day"]})
+    job = tmp_path / "job"
+    landing_job(cfg, {"scale": 0.5, "brightness": 0.5}, job)
+    report = json.loads((job / "campaign_day.json").read_text())
+    partial = {**report, "complete": False, "trials": report["trials"][:3], "success_rate": 1.0}
+    (job / "campaign_day.json").write_text(json.dumps(partial))  # what an interrupted campaign leaves
+    results, extra = landing_job(cfg, {"scale": 0.5, "brightness": 0.5}, job)
+    assert [a[0] for a in _calls(calls)] == ["train", "campaign", "campaign"]  # train reused, campaign redone
+    assert extra["train_reused"] and results["day"].trials == 8
+    assert results["day"].success_rate == report["success_rate"]
