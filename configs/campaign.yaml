@@ -20,15 +20,18 @@ start:                     # the paper: uniform within +-40 m of the pad and 20-
 scoring:                   # success iff within 4 m horizontally and 1 m vertically at the end
   success_radius_xy_m: 4.0
   success_tol_z_m: 1.0
-  rest_height_m: 0.0       # truth height above ground when standing on the gear
+  rest_height_m: 1.2       # truth (CG) height above the ground when standing on the gear (vehicle gear.height_m)
   contact_margin_m: 0.05
   crash_speed_m_s: 3.0
   crash_tilt_deg: 60.0
 
 trial:
   timeout_sim_s: 150.0
-  hung_wall_s: 60.0
+  hung_wall_s: 60.0        # over each such wall window sim time must advance by at least min_sim_rate x window
+  min_sim_rate: 0.05
   control_timeout_s: 10.0
+  command_settle_s: 0.2
+  align_period_s: 2.0      # reset on a multiple of the SITL frame/truth/telemetry periods: same schedule every trial
   ready_timeout_s: 180.0
 
 probe:                     # the paper's detection confidence from the extreme start
@@ -43,5 +46,6 @@ processes:
   no_camera: false
   restart_companion_each_trial: true   # no companion state carries between trials (determinism)
   stop_timeout_s: 5.0
+  companion_stop_grace_s: 1.0
   extra_sitl_args: []
   extra_companion_args: []

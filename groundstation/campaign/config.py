@@ -53,8 +53,18 @@ class TrialConfig(FrozenConfig):
     """Per-trial limits. Sim-time limits use truth time; wall-time limits catch hung children."""
 
     timeout_sim_s: float = Field(150.0, gt=0.0, le=3600.0, description="trial timeout in sim time, s")
-    hung_wall_s: float = Field(60.0, gt=0.0, le=3600.0, description="no sim-time progress for this long: hung, s")
+    hung_wall_s: float = Field(60.0, gt=0.0, le=3600.0, description="window of the hung check, wall s")
+    min_sim_rate: float = Field(
+        0.05, gt=0.0, le=1.0, description="least sim seconds per wall second over that window, else hung"
+    )
     control_timeout_s: float = Field(10.0, gt=0.0, le=600.0, description="wait for a sim/control or command reply, s")
+    command_settle_s: float = Field(
+        0.2, ge=0.0, le=10.0, description="wall wait after the companion's reply before frames flow, s"
+    )
+    align_period_s: float = Field(
+        2.0, ge=0.0, le=60.0, description="reset on a multiple of this sim time (0: off), s; "
+        "a common multiple of the SITL's frame, truth and telemetry periods",
+    )
     ready_timeout_s: float = Field(180.0, gt=0.0, le=3600.0, description="wait for a started child to be ready, s")
     companion_ready_phases: tuple[str, ...] = Field(
         ("hold", "done", "aborted", "failsafe_hold"), description="companion phases in which it accepts 'land'"
@@ -82,7 +92,10 @@ class ProcessConfig(FrozenConfig):
         True, description="start a fresh companion per trial: costs its start-up time, but no tracker or "
         "controller state carries over, so a trial replays alike on any worker after any other trial",
     )
-    stop_timeout_s: float = Field(5.0, gt=0.0, le=60.0, description="SIGTERM grace before SIGKILL, s")
+    stop_timeout_s: float = Field(5.0, gt=0.0, le=60.0, description="SITL: SIGTERM grace before SIGKILL, s")
+    companion_stop_grace_s: float = Field(
+        1.0, gt=0.0, le=60.0, description="companion: SIGTERM grace before SIGKILL, s (it is restarted per trial)"
+    )
     extra_sitl_args: tuple[str, ...] = Field((), description="extra command-line arguments for the SITL")
     extra_companion_args: tuple[str, ...] = Field((), description="extra command-line arguments for the companion")
 

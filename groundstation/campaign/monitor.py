@@ -28,12 +28,12 @@ class Outcome(StrEnum):
 
 
 CSV_HEADER = (
-    "t_s,pos_n_m,pos_e_m,pos_d_m,vel_n_m_s,vel_e_m_s,vel_d_m_s,qw,qx,qy,qz,landed,armed,mode,frame_seq"
+    "t_trial_s,pos_n_m,pos_e_m,pos_d_m,vel_n_m_s,vel_e_m_s,vel_d_m_s,qw,qx,qy,qz,landed,armed,mode,frame_seq"
 )
 
 
-def csv_row(s: SimTruth) -> str:
-    vals = [s.t_s, *s.pos_ned_m, *s.vel_ned_m_s, *s.quat_wxyz]
+def csv_row(s: SimTruth, t_trial_s: float) -> str:
+    vals = [t_trial_s, *s.pos_ned_m, *s.vel_ned_m_s, *s.quat_wxyz]
     nums = ",".join(repr(float(v)) for v in vals)
     seq = "" if s.frame_seq is None else str(s.frame_seq)
     return f"{nums},{int(s.landed)},{int(s.armed)},{s.mode},{seq}"
@@ -48,15 +48,19 @@ class TrialMonitor:
     touchdown_speed_m_s: float | None = None
     max_tilt_deg: float = 0.0
     rows: list[str] = field(default_factory=list)
-    track_ne_m: list[tuple[float, float]] = field(default_factory=list)
-    track_t_h: list[tuple[float, float]] = field(default_factory=list)
     reason: str | None = None
 
     @property
     def duration_s(self) -> float:
         if self.t0_s is None or self.last is None:
             return 0.0
-        return self.last.t_s - self.t0_s
+        return self.trial_time_s(self.last)
+
+    def trial_time_s(self, s: SimTruth) -> float:
+        """Sim time since the trial began, rounded to 1 us so that it does not depend on when the
+        trial began (the SITL's clock is a float sum of steps)."""
+        assert self.t0_s is not None
+        return round(s.t_s - self.t0_s, 6)
 
     def _height_m(self, s: SimTruth) -> float:
         return (s.pad_ned_m[2] - s.pos_ned_m[2]) - self.scoring.rest_height_m
@@ -67,9 +71,8 @@ class TrialMonitor:
         if self.t0_s is None:
             self.t0_s = s.t_s
         self.last = s
-        self.rows.append(csv_row(s))
-        self.track_ne_m.append((s.pos_ned_m[0] - s.pad_ned_m[0], s.pos_ned_m[1] - s.pad_ned_m[1]))
-        self.track_t_h.append((s.t_s - self.t0_s, self._height_m(s)))
+        t_trial_s = self.trial_time_s(s)
+        self.rows.append(csv_row(s, t_trial_s))
         tilt = tilt_deg(s.quat_wxyz)
         self.max_tilt_deg = max(self.max_tilt_deg, tilt)
         if self.touchdown_speed_m_s is None and self._height_m(s) <= self.scoring.contact_margin_m:
@@ -85,7 +88,7 @@ class TrialMonitor:
             return Outcome.CRASHED
         if s.landed and not s.armed:
             return Outcome.LANDED
-        if s.t_s - self.t0_s >= self.timeout_sim_s:
+        if t_trial_s >= self.timeout_sim_s:
             self.reason = f"not landed and disarmed after {self.timeout_sim_s:.0f} s of sim time"
             return Outcome.TIMEOUT
         return None

@@ -79,11 +79,22 @@ class Pair:
         self.sitl.wait_ready(SITL_READY_LINE, cfg.trial.ready_timeout_s)
         self.link = VehicleLink(self.keys, f"tcp/127.0.0.1:{self.zenoh_port}", cfg.trial.control_timeout_s)
 
+    def stop_companion(self) -> None:
+        """Between trials: the companion gets ``companion_stop_grace_s`` to exit, then SIGKILL."""
+        if self.companion is not None:
+            self.companion.stop(self.cfg.processes.companion_stop_grace_s)
+            self.companion = None
+
     def start_companion(self) -> None:
         """(Re)start the companion alone and wait until it accepts ``land``."""
+        self.launch_companion()
+        assert self.companion is not None
+        self.companion.wait_ready(self.companion_ready, self.cfg.trial.ready_timeout_s)
+
+    def launch_companion(self) -> None:
+        """(Re)start the companion process without waiting for it."""
         pc = self.cfg.processes
-        if self.companion is not None:
-            self.companion.stop(pc.stop_timeout_s)
+        self.stop_companion()
         if self.link is not None:
             self.link.clear_status()  # the old companion's last status must not count as ready
         self.companion_starts += 1
@@ -96,7 +107,10 @@ class Pair:
             argv += ["--config", pc.companion_config]
         argv += list(pc.extra_companion_args)
         self.companion = Child(f"companion{self.worker}", argv, self._log_path("companion"))
-        self.companion.wait_ready(self.companion_ready, self.cfg.trial.ready_timeout_s)
+
+    def companion_up(self) -> bool:
+        """The companion publishes status (it has imported its modules and opened its links)."""
+        return self.link is not None and self.link.status is not None
 
     def companion_ready(self) -> bool:
         st = self.link.status if self.link else None
@@ -135,9 +149,7 @@ class Pair:
 
     def stop(self) -> None:
         grace = self.cfg.processes.stop_timeout_s
-        if self.companion is not None:
-            self.companion.stop(grace)
-            self.companion = None
+        self.stop_companion()
         if self.link is not None:
             self.link.close()
             self.link = None

@@ -45,10 +45,10 @@ def plot_campaign(report: dict[str, Any], out_dir: str | Path, rest_height_m: fl
         ax_xy.plot([se], [sn], "o", mfc="none", color=colour, ms=5)
         if row.get("truth_csv") and (out / row["truth_csv"]).is_file():
             tr = read_truth_csv(out / row["truth_csv"])
-            if tr["t_s"].size:
+            if tr["t_trial_s"].size:
                 ax_xy.plot(tr["pos_e_m"], tr["pos_n_m"], "-", color=colour, lw=0.8, alpha=0.8)
                 height = -tr["pos_d_m"] - rest_height_m
-                ax_h.plot(tr["t_s"] - tr["t_s"][0], height, "-", color=colour, lw=0.8)
+                ax_h.plot(tr["t_trial_s"], height, "-", color=colour, lw=0.8)
         if row.get("final_pos_ned_m"):
             fn, fe, _ = row["final_pos_ned_m"]
             ax_xy.plot([fe], [fn], "x", color=colour, ms=7, mew=2)

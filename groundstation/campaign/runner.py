@@ -86,6 +86,8 @@ def _worker(
             tdir = st.out_dir / "trials" / f"trial_{start.index:03d}"
             paths = TrialPaths(truth_csv=tdir / "truth.csv", tlog=tdir / "gcs.tlog")
             res = run_trial(pair, start, st.cfg, paths, st.stop, st.out_dir)
+            if st.stop.is_set():
+                break  # the children were killed under this trial: it is unfinished, not failed
             if Outcome(res.outcome) in RESTART_OUTCOMES:
                 log.warning("trial %d failed (%s): %s; restarting pair %d", start.index, res.outcome, res.reason, pair.worker)
                 pair.stop()
@@ -131,7 +133,10 @@ def run_campaign(
             t.start()
         running = len(threads)
         while running:
-            res = done.get()
+            try:
+                res = done.get(timeout=0.5)
+            except queue.Empty:
+                continue
             if res is None:
                 running -= 1
                 continue

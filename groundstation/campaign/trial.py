@@ -62,45 +62,69 @@ def _camera(pair: Pair, enabled: bool) -> None:
         log.warning("camera %s: %s", "on" if enabled else "off", exc)
 
 
-def _reset(pair: Pair, start: TrialStart, condition: str) -> None:
+def _reset(pair: Pair, start: TrialStart, condition: str) -> float | None:
     req = SimControlRequest(
         op=SimOp.RESET, start_ned_m=start.start_ned_m, yaw_deg=start.yaw_deg, condition=condition,
         seed=start.sim_seed,
     )
-    _control(pair, req)
+    t_s = _control(pair, req).get("t_s")
+    return float(t_s) if isinstance(t_s, int | float) else None
 
 
-def fresh_companion(pair: Pair, start: TrialStart, condition: str) -> None:
+def fresh_companion(pair: Pair, start: TrialStart, condition: str, cfg: CampaignConfig) -> None:
     """Restart the companion with the camera off, so that it has seen no frame when the trial starts.
 
-    The vehicle is reset hovering (armed, Hold) and the sim runs while the companion boots, so that
-    MAVSDK sees live telemetry and the companion settles in Hold instead of taking off.
+    The sim stays paused while the companion boots (its imports then have the CPU to themselves),
+    and runs with the vehicle reset hovering (armed, Hold) from its first status on, so that MAVSDK
+    sees live telemetry and the companion settles in Hold instead of taking off.
     """
+    pair.stop_companion()
     _camera(pair, False)
     _control(pair, SimControlRequest(op=SimOp.PAUSE))
     _reset(pair, start, condition)
+    pair.launch_companion()
+    assert pair.companion is not None
+    pair.companion.wait_ready(pair.companion_up, cfg.trial.ready_timeout_s)
     _control(pair, SimControlRequest(op=SimOp.RESUME))
-    pair.start_companion()
+    pair.wait_companion_ready(cfg.trial.ready_timeout_s)
 
 
-def prepare(pair: Pair, start: TrialStart, condition: str, cfg: CampaignConfig) -> None:
-    """Pause, reset to the start, camera on, wait for the companion, command land, resume.
+def _align(pair: Pair, period_s: float) -> None:
+    """Step the paused sim to the next multiple of ``period_s`` of sim time.
 
-    While paused no frame is rendered, so the companion acts on 'land' at the first frame after the
-    resume, at the same sim time in every run.
+    The SITL schedules frames, truth and telemetry on its absolute step count; resetting on a
+    common multiple of their periods gives every trial the same schedule relative to its start.
+    """
+    t_s = float(_control(pair, SimControlRequest(op=SimOp.PAUSE)).get("t_s", 0.0))
+    gap_s = math.ceil(t_s / period_s - 1e-9) * period_s - t_s
+    if gap_s > 1e-9:
+        _control(pair, SimControlRequest(op=SimOp.STEP, duration_s=gap_s))
+
+
+def prepare(pair: Pair, start: TrialStart, condition: str, cfg: CampaignConfig) -> float | None:
+    """Pause with the camera off, align, reset to the start, command land, camera on, resume.
+
+    The companion's frame loop acts on 'land' at its next frame; with the camera off until the
+    command has been taken, that is the first frame of the trial in every run, whatever the timing.
+    Returns the sim time of the reset (None if the SITL did not say).
     """
     assert pair.link is not None
     if cfg.processes.restart_companion_each_trial:
-        fresh_companion(pair, start, condition)
+        fresh_companion(pair, start, condition, cfg)
     _control(pair, SimControlRequest(op=SimOp.PAUSE))
-    _reset(pair, start, condition)
-    _camera(pair, True)
+    _camera(pair, False)
+    if cfg.trial.align_period_s > 0:
+        _align(pair, cfg.trial.align_period_s)
+    reset_t = _reset(pair, start, condition)
     pair.link.drain_truth()
     pair.wait_companion_ready(cfg.trial.ready_timeout_s)
     rep = pair.link.companion_command(CompanionOp.LAND)
     if not rep.ok:
         raise LinkError(f"companion refused 'land': {rep.error}")
+    time.sleep(cfg.trial.command_settle_s)  # the reply comes before the command reaches the mission
+    _camera(pair, True)
     _control(pair, SimControlRequest(op=SimOp.RESUME))
+    return reset_t
 
 
 def _near_start(s: SimTruth, start: TrialStart) -> bool:
@@ -108,12 +132,22 @@ def _near_start(s: SimTruth, start: TrialStart) -> bool:
     return math.sqrt(sum(x * x for x in d)) <= START_MATCH_M
 
 
-def watch(pair: Pair, start: TrialStart, mon: TrialMonitor, cfg: CampaignConfig, stop: threading.Event) -> Outcome:
-    """Feed truth to the monitor until the trial ends; a dead or silent child ends it too."""
+def watch(
+    pair: Pair, start: TrialStart, reset_t: float | None, mon: TrialMonitor, cfg: CampaignConfig,
+    stop: threading.Event,
+) -> Outcome:
+    """Feed truth to the monitor until the trial ends; a dead, silent or crawling child ends it too.
+
+    The trial's samples are those after the reset's sim time (the reset's own sample may or may not
+    have been drained, so it never counts); without a reset time, those from the first one near the
+    start. Hung: over each ``hung_wall_s`` of wall time, sim time must advance by ``min_sim_rate``
+    times that (a lockstep SITL whose companion stops acknowledging crawls at one frame per ack
+    timeout).
+    """
     assert pair.link is not None
+    tc = cfg.trial
     started = False
-    last_progress = time.monotonic()
-    last_t = -math.inf
+    check_wall, check_sim = time.monotonic(), 0.0
     while True:
         if stop.is_set():
             raise Interrupted
@@ -125,19 +159,24 @@ def watch(pair: Pair, start: TrialStart, mon: TrialMonitor, cfg: CampaignConfig,
             s = pair.link.truth.get(timeout=0.1)
         except queue.Empty:
             s = None
-        now = time.monotonic()
-        if s is not None and not started and _near_start(s, start):
-            started = True
+        if s is not None and not started:
+            started = s.t_s > reset_t if reset_t is not None else _near_start(s, start)
+            check_sim = s.t_s
         if s is not None and started:
-            if s.t_s > last_t:
-                last_t, last_progress = s.t_s, now
             outcome = mon.update(s)
             if outcome is not None:
                 return outcome
-        if now - last_progress > cfg.trial.hung_wall_s:
-            what = "no truth sample near the start" if not started else "sim time stopped advancing"
-            mon.reason = f"{what} for {cfg.trial.hung_wall_s:.0f} s of wall time"
-            return Outcome.HUNG
+        now = time.monotonic()
+        if now - check_wall >= tc.hung_wall_s:
+            if not started or mon.last is None:
+                mon.reason = f"no truth sample at the start within {tc.hung_wall_s:.0f} s of wall time"
+                return Outcome.HUNG
+            if mon.last.t_s - check_sim < tc.min_sim_rate * tc.hung_wall_s:
+                mon.reason = (
+                    f"sim time (nearly) stopped: {mon.last.t_s - check_sim:.2f} s sim in {tc.hung_wall_s:.0f} s wall"
+                )
+                return Outcome.HUNG
+            check_wall, check_sim = now, mon.last.t_s
 
 
 def run_trial(
@@ -149,8 +188,9 @@ def run_trial(
     if pair.gcs is not None:
         pair.gcs.rotate(paths.tlog)
     try:
-        prepare(pair, start, cfg.condition, cfg)
-        outcome = watch(pair, start, mon, cfg, stop)
+        reset_t = prepare(pair, start, cfg.condition, cfg)
+        mon.t0_s = reset_t
+        outcome = watch(pair, start, reset_t, mon, cfg, stop)
     except ChildError as exc:
         outcome, mon.reason = (Outcome.CHILD_EXITED if pair.dead_child() else Outcome.HUNG), str(exc)
     except LinkError as exc:
@@ -193,16 +233,15 @@ def probe_confidence(pair: Pair, cfg: CampaignConfig, stop: threading.Event) -> 
     assert pair.link is not None
     p = cfg.probe
     start = TrialStart(index=-1, start_ned_m=p.start_ned_m, yaw_deg=cfg.start.yaw_deg, sim_seed=cfg.seed)
+    t0 = prepare(pair, start, cfg.condition, cfg)
     pair.link.start_status_log()
-    prepare(pair, start, cfg.condition, cfg)
-    t0: float | None = None
     deadline = time.monotonic() + cfg.trial.hung_wall_s
     while time.monotonic() < deadline and not stop.is_set():
         try:
             s = pair.link.truth.get(timeout=0.1)
         except queue.Empty:
             continue
-        if t0 is None and _near_start(s, start):
+        if t0 is None and _near_start(s, start):  # a SITL that did not report the reset time
             t0 = s.t_s
         if t0 is not None and s.t_s - t0 >= p.duration_sim_s:
             break

@@ -8,7 +8,7 @@ import pytest
 from scipy import stats
 
 from groundstation.campaign.config import CampaignConfig, ScoringConfig, StartConfig, load_campaign_config
-from groundstation.campaign.monitor import Outcome, TrialMonitor
+from groundstation.campaign.monitor import CSV_HEADER, Outcome, TrialMonitor
 from groundstation.campaign.plots import plot_campaign, read_truth_csv
 from groundstation.campaign.report import TrialResult, build_report, write_report
 from groundstation.campaign.scoring import final_error, is_success, tilt_deg, wilson_interval
@@ -138,10 +138,9 @@ def test_report_schema_stats_and_plots(tmp_path):
     for s in _descent(0.8):
         if mon.update(s):
             break
-    (tmp_path / "t0.csv").write_text("\n".join(["t_s,pos_n_m,pos_e_m,pos_d_m,vel_n_m_s,vel_e_m_s,vel_d_m_s,"
-                                                "qw,qx,qy,qz,landed,armed,mode,frame_seq", *mon.rows]) + "\n")
+    (tmp_path / "t0.csv").write_text("\n".join([CSV_HEADER, *mon.rows]) + "\n")
     tr = read_truth_csv(tmp_path / "t0.csv")
-    assert tr["pos_n_m"][0] == 1.0 and tr["t_s"].size == len(mon.rows)
+    assert tr["pos_n_m"][0] == 1.0 and tr["t_trial_s"].size == len(mon.rows) and tr["t_trial_s"][0] == 0.0
     cfg = CampaignConfig(trials=3)
     results = [_result(2, False, 6.0), _result(0, True, 1.0, "t0.csv")]  # out of order on purpose
     rep = build_report(cfg, results, wall_time_s=16.0, complete=False, model_sha256="ab")
