@@ -58,7 +58,7 @@ def _parser() -> argparse.ArgumentParser:
     pb.add_argument("--pose", type=float, nargs=6, default=(5.0, -3.0, -40.0, 0.0, 0.0, 0.0))
     pb.add_argument("--descent-m-s", type=float, default=0.0)
     pb.add_argument("--wall-stamps", action="store_true", help="stamp_us = wall clock (latency measurement)")
-    pb.add_argument("--startup-delay-s", type=float, default=0.5, help="wait for subscribers to connect")
+    pb.add_argument("--wait-subscriber-s", type=float, default=10.0, help="wait this long for a subscriber")
     return ap
 
 
@@ -113,8 +113,6 @@ def grid(args) -> int:
 
 
 def publish_cmd(args) -> int:
-    import time
-
     import zenoh
 
     from sitl.camera.publish import PublishPlan, key_for_instance, publish, zenoh_config
@@ -122,10 +120,9 @@ def publish_cmd(args) -> int:
     cam = _camera(args, args.condition)
     n, e, d, roll, pitch, yaw = args.pose
     plan = PublishPlan(key_for_instance(args.instance), args.frames, args.rate_hz or cam.rate_hz, (n, e, d),
-                       (roll, pitch, yaw), args.descent_m_s, args.wall_stamps)
+                       (roll, pitch, yaw), args.descent_m_s, args.wall_stamps, args.wait_subscriber_s)
     with zenoh.open(zenoh_config(listen=args.zenoh_listen)) as session:
         print("CAMERA READY", flush=True)
-        time.sleep(args.startup_delay_s)
         sent = publish(cam, session, plan)
     print(f"published {sent} frames on {plan.key}", flush=True)
     return 0

@@ -37,7 +37,8 @@ def zenoh_config(listen: str | None = None, connect: str | None = None) -> zenoh
 class PublishPlan:
     """What to publish: ``frames`` frames at ``rate_hz`` (wall clock) from a pose that descends at
     ``descent_m_s``; ``wall_stamps`` puts the wall clock (us since the epoch) in ``stamp_us`` instead of
-    sim time, so a receiver in another process can measure latency."""
+    sim time, so a receiver in another process can measure latency. Publishing starts once a subscriber
+    matches (or after ``wait_subscriber_s``)."""
 
     key: str
     frames: int
@@ -46,6 +47,7 @@ class PublishPlan:
     euler_deg: tuple[float, float, float]
     descent_m_s: float = 0.0
     wall_stamps: bool = False
+    wait_subscriber_s: float = 10.0
 
 
 def publish(cam: Camera, session: zenoh.Session, plan: PublishPlan) -> int:
@@ -53,9 +55,12 @@ def publish(cam: Camera, session: zenoh.Session, plan: PublishPlan) -> int:
     pub = session.declare_publisher(plan.key, express=True)
     q = quat_from_euler(*np.deg2rad(plan.euler_deg))
     period = 1.0 / plan.rate_hz
-    t0 = time.monotonic()
     sent = 0
     try:
+        deadline = time.monotonic() + plan.wait_subscriber_s
+        while not pub.matching_status.matching and time.monotonic() < deadline:
+            time.sleep(0.02)
+        t0 = time.monotonic()
         for seq in range(plan.frames):
             t_s = seq * period
             pos = np.array(plan.start_ned_m, dtype=float) + [0.0, 0.0, plan.descent_m_s * t_s]

@@ -96,7 +96,7 @@ def _pad_lights(cfg: PadConfig) -> list[Light]:
     r = cfg.apron_size_m / 2 + 3.0
     for k in range(cfg.floodlights):
         a = np.deg2rad(cfg.heading_deg) + np.pi / 4 + 2 * np.pi * k / max(cfg.floodlights, 1)
-        lights.append(Light(ctr[0] + r * np.cos(a), ctr[1] + r * np.sin(a), 10.0, FLOOD_LIGHT, 0.35, 900.0))
+        lights.append(Light(ctr[0] + r * np.cos(a), ctr[1] + r * np.sin(a), 10.0, FLOOD_LIGHT, 0.15, 900.0))
     return lights
 
 

@@ -114,7 +114,8 @@ class World:
         t = frame.texel_m
         m = np.array([[t / nt, 0.0, (frame.e0_m + half) / nt], [0.0, t / nt, (half - frame.n0_m) / nt]])
         size = (frame.size_px, frame.size_px)
-        patches = cv2.warpAffine(field, m, size, flags=cv2.INTER_LINEAR, borderMode=cv2.BORDER_REFLECT)
+        patches = cv2.warpAffine(field, m, size, flags=cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP,
+                                 borderMode=cv2.BORDER_REFLECT)
         rng = np.random.default_rng([self.cfg.seed, 2, k])
         grain = rng.standard_normal((frame.size_px, frame.size_px), dtype=np.float32)
         gain = 1.0 + _PATCH_AMPLITUDE * patches + (_GRAIN_AMPLITUDE / (1 + k)) * grain

@@ -14,6 +14,7 @@ import cv2
 import numpy as np
 
 SUBPIXEL_BITS = 3  # cv2 fixed-point shift: vertices placed to 1/8 texel
+AA_GROWTH_PX = 0.68  # cv2's anti-aliased fill covers this much beyond each edge (measured); undone below
 
 
 class Layer(IntEnum):
@@ -32,13 +33,16 @@ class Shape:
     color: tuple[float, float, float]
     layer: Layer = Layer.ALBEDO
     bbox: tuple[float, float, float, float] = field(init=False)  # n_min, e_min, n_max, e_max
+    inset_dir: np.ndarray = field(init=False, repr=False)  # see _inset_directions
 
     def __post_init__(self) -> None:
         p = np.asarray(self.pts_ne_m, dtype=np.float64)
         if p.ndim != 2 or p.shape[1] != 2 or len(p) < 3:
             raise ValueError(f"shape needs (N>=3, 2) points, got {p.shape}")
         object.__setattr__(self, "pts_ne_m", p)
-        object.__setattr__(self, "bbox", (p[:, 0].min(), p[:, 1].min(), p[:, 0].max(), p[:, 1].max()))
+        lo, hi = p.min(axis=0), p.max(axis=0)
+        object.__setattr__(self, "bbox", (lo[0], lo[1], hi[0], hi[1]))
+        object.__setattr__(self, "inset_dir", _inset_directions(p))
 
 
 @dataclass(frozen=True)
@@ -101,9 +105,8 @@ class LevelFrame:
         return self.n0_m - far, self.e0_m, self.n0_m, self.e0_m + far
 
     def to_px(self, pts_ne_m: np.ndarray) -> np.ndarray:
-        col = (pts_ne_m[:, 1] - self.e0_m) / self.texel_m
-        row = (self.n0_m - pts_ne_m[:, 0]) / self.texel_m
-        return np.stack([col, row], axis=1)
+        """(N, 2) texel (col, row) coordinates of (north, east) points."""
+        return (pts_ne_m[:, ::-1] - (self.e0_m, self.n0_m)) * (1.0 / self.texel_m, -1.0 / self.texel_m)
 
     def ground_from_px(self) -> np.ndarray:
         """3x3 matrix mapping homogeneous texel (col, row, 1) to ground (north, east, 1)."""
@@ -113,6 +116,18 @@ class LevelFrame:
 
 def _overlaps(bbox: tuple[float, float, float, float], bounds: tuple[float, float, float, float]) -> bool:
     return not (bbox[2] < bounds[0] or bbox[0] > bounds[2] or bbox[3] < bounds[1] or bbox[1] > bounds[3])
+
+
+def _inset_directions(p: np.ndarray) -> np.ndarray:
+    """Per vertex of a convex polygon, the move that shifts both adjacent edges inward by one unit."""
+    nxt = np.concatenate([p[1:], p[:1]])
+    edge = nxt - p
+    area2 = float(np.sum(p[:, 0] * nxt[:, 1] - nxt[:, 0] * p[:, 1]))
+    edge /= np.sqrt(np.sum(edge * edge, axis=1, keepdims=True)) + 1e-12
+    inward = np.stack([-edge[:, 1], edge[:, 0]], axis=1) * (1.0 if area2 >= 0 else -1.0)
+    prev = np.concatenate([inward[-1:], inward[:-1]])
+    denom = np.maximum(1.0 + np.sum(inward * prev, axis=1, keepdims=True), 0.2)
+    return (inward + prev) / denom
 
 
 def rasterize(shapes: list[Shape], frame: LevelFrame, background_bgr: tuple[float, float, float]):
@@ -125,11 +140,22 @@ def rasterize(shapes: list[Shape], frame: LevelFrame, background_bgr: tuple[floa
     targets = {Layer.ALBEDO: albedo, Layer.SHADOW: shadow, Layer.EMISSIVE: emissive}
     bounds = frame.bounds_ne_m
     scale = float(1 << SUBPIXEL_BITS)
+    inset_m = AA_GROWTH_PX * frame.texel_m
     for sh in shapes:
         if not _overlaps(sh.bbox, bounds):
             continue
-        pts = np.round(frame.to_px(sh.pts_ne_m) * scale).astype(np.int32)
+        pts = sh.pts_ne_m
         img = targets[sh.layer]
-        color = tuple(float(c) for c in sh.color) if img.ndim == 3 else float(sh.color[0])
-        cv2.fillPoly(img, [pts], color, lineType=cv2.LINE_AA, shift=SUBPIXEL_BITS)
+        color = np.asarray(sh.color[:3] if img.ndim == 3 else sh.color[:1], dtype=np.float64)
+        w_m, l_m = sorted((sh.bbox[2] - sh.bbox[0], sh.bbox[3] - sh.bbox[1]))
+        if w_m >= 4 * inset_m:
+            pts = pts + inset_m * sh.inset_dir
+        else:  # small next to the texel: AA fill over-covers it, so fade its colour by the true/drawn area
+            w, l = w_m / frame.texel_m, l_m / frame.texel_m
+            keep = min(1.0, (w * l) / ((w + 2 * AA_GROWTH_PX) * (l + 2 * AA_GROWTH_PX)))
+            c = np.clip(frame.to_px(sh.pts_ne_m.mean(axis=0, keepdims=True))[0], 0, n - 1).astype(int)
+            color = img[c[1], c[0]] + keep * (color - img[c[1], c[0]])
+        pts = np.round(frame.to_px(pts) * scale).astype(np.int32)
+        fill = tuple(float(v) for v in color) if img.ndim == 3 else float(color[0])
+        cv2.fillPoly(img, [pts], fill, lineType=cv2.LINE_AA, shift=SUBPIXEL_BITS)
     return albedo, shadow, emissive
