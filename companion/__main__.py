@@ -69,7 +69,10 @@ def main(argv: list[str] | None = None) -> int:
     from companion.perception import load_detector
 
     try:
-        detector = load_detector(cfg.detector.model_path)
+        d = cfg.detector
+        detector = load_detector(
+            d.model_path, {"num_threads": d.num_threads, "conf_threshold": d.min_confidence}
+        )
     except (FileNotFoundError, ValueError) as exc:
         print(f"companion: detector: {exc}", file=sys.stderr)
         return 2

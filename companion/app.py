@@ -53,12 +53,22 @@ def endpoints(cfg: CompanionConfig) -> tuple[str, str, Keys, int]:
     return url, zen, keys, ports.sysid
 
 
+def _limit_torch_threads(n: int) -> None:
+    """Vision worker start: torch's intra-op threads (the detector is torch; 1 on a shared computer)."""
+    try:
+        import torch
+    except ImportError:
+        return
+    torch.set_num_threads(n)
+
+
 class LatencyLog:
     """Frame-arrival-to-setpoint latencies and loop times, for the stats report."""
 
     def __init__(self) -> None:
         self.latency_s: list[float] = []
         self.loop_s: list[float] = []
+        self.stage_s: dict[str, list[float]] = {"pose_wait": [], "detect": []}
         self.t_first: float | None = None
         self.t_last: float | None = None
 
@@ -79,6 +89,7 @@ class LatencyLog:
             "latency_ms_p99": float(np.percentile(lat, 99)),
             "loop_ms_p50": float(np.percentile(loop, 50)),
             "loop_ms_p99": float(np.percentile(loop, 99)),
+            **{f"{k}_ms_p50": float(np.percentile(v, 50)) * 1e3 for k, v in self.stage_s.items() if v},
             "processed_fps": (len(lat) - 1) / span if span > 0 else 0.0,
             "sustainable_fps": 1e3 / float(np.percentile(loop, 50)),
         }
@@ -95,7 +106,12 @@ class Runtime:
         t = cfg.tracker
         self.sort = Sort(t.max_age, t.min_hits, t.iou_threshold)
         self.selector = TargetSelector()
-        self.vision = ThreadPoolExecutor(1, thread_name_prefix="vision")
+        self.vision = ThreadPoolExecutor(
+            1,
+            thread_name_prefix="vision",
+            initializer=_limit_torch_threads,
+            initargs=(cfg.detector.num_threads,),
+        )
         self.latency = LatencyLog()
         self.setpoint_seq = 0
         self.yaw_deg = 0.0
@@ -207,12 +223,16 @@ class Runtime:
         if frame is None:
             return Perception(frame=False, camera_stale=True)
         at_stamp = self.link.telemetry.connected and self.source.stamps_on_autopilot_clock
+        t0 = time.monotonic()
         if at_stamp and not await self.link.pose_at(frame.stamp_us, self.cfg.link.pose_wait_s):
             log.debug("frame %d: no telemetry at its stamp yet; using the newest", frame.seq)
+        t1 = time.monotonic()
         try:
             dets = await asyncio.get_running_loop().run_in_executor(
                 self.vision, self.detector.detect, frame.image_bgr
             )
+            self.latency.stage_s["pose_wait"].append(t1 - t0)
+            self.latency.stage_s["detect"].append(time.monotonic() - t1)
         except Exception:
             log.exception("frame %d: detector failed", frame.seq)
             return Perception(frame=True, camera_stale=False, detector_ok=False, intrinsics=frame.intrinsics)

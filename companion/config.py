@@ -50,6 +50,9 @@ class CameraConfig(FrozenConfig):
 class DetectorConfig(FrozenConfig):
     model_path: str = Field("models/helipad.pt", description="checkpoint (.pt) or ensemble directory")
     min_confidence: float = Field(0.25, ge=0, le=1, description="detections below this are ignored")
+    num_threads: int = Field(
+        1, ge=1, le=64, description="torch threads for inference; 1 on a shared 2-core computer (2 spin)"
+    )
 
 
 class TrackerConfig(FrozenConfig):
@@ -80,8 +83,14 @@ class ControlConfig(FrozenConfig):
     align_cone_deg: float = Field(10.0, gt=0, lt=80, description="descend only within this cone [deg]")
     target_box_frac: float = Field(0.5, gt=0, le=1, description="target box width / image width at hand-over")
     handover_size_ratio: float = Field(0.9, gt=0, le=1, description="box size / target size that hands over")
-    final_descent_speed_m_s: float = Field(0.7, gt=0, le=5, description="final descent rate [m/s]")
+    final_descent_speed_m_s: float = Field(1.0, gt=0, le=5, description="final descent rate [m/s]")
+    touchdown_speed_m_s: float = Field(0.5, gt=0, le=5, description="final descent rate at touchdown [m/s]")
+    flare_range_m: float = Field(4.0, ge=0, le=50, description="slow down linearly below this range [m]")
+    blind_final_max_height_m: float = Field(
+        20.0, ge=0, le=200, description="target lost while aligned below this height -> final descent [m]"
+    )
     touchdown_range_m: float = Field(0.6, ge=0, le=20, description="rangefinder reading at touchdown [m]")
+    pad_estimate_alpha: float = Field(0.3, gt=0, le=1, description="weight of a new pad position fix [-]")
     border_margin_px: float = Field(
         3.0, ge=0, description="a box this near the edge overflows the frame [px]"
     )

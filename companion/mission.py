@@ -5,7 +5,9 @@
       -> final (rangefinder) -> land (autopilot LAND) -> done
 
 Failsafes: target unseen -> stop and hold; unseen for ``lost_after_s`` -> back to acquire, which holds
-``acquire_hold_s`` then climbs to reacquire; camera stale or detector error -> FAILSAFE_HOLD (zero
+``acquire_hold_s`` then climbs to reacquire (except below ``blind_final_max_height_m`` with the last
+measurement aligned: a pad that grew too big for the detector starts the final descent on the last
+estimate); camera stale or detector error -> FAILSAFE_HOLD (zero
 velocity, offboard kept) until frames and detections return, then acquire again (the final descent
 needs no camera and carries on); link lost -> wait link, and the landing resumes after reconnection;
 'abort' or the pilot leaving offboard -> autopilot Hold, ABORTED (a new 'land' restarts).
@@ -84,6 +86,8 @@ class Mission:
         self.cfg = mission
         self.controller = LandingController(control)
         self.touchdown_range_m = control.touchdown_range_m
+        self.blind_final_max_height_m = control.blind_final_max_height_m
+        self._last_error: BoxError | None = None
         self.phase = Phase.WAIT_LINK
         self.land_requested = mission.auto_land
         self._abort_requested = False
@@ -167,6 +171,7 @@ class Mission:
         if not ready:
             return Decision(self.phase, reason="waiting for the camera" if self.land_requested else None)
         self.controller.reset()
+        self._last_error = None
         self._offboard_seen = False
         self._go(Phase.ACQUIRE, v.t_s)
         return Decision(self.phase, (Action.START_OFFBOARD,), self.controller.hold(dt_s))
@@ -184,6 +189,7 @@ class Mission:
         err = self.controller.box_error(t.box_xyxy_px, p.intrinsics, v.q_wxyz, v.height_m)
         if err is not None:
             self._t_seen = v.t_s
+            self._last_error = err
         return err
 
     def _camera_failsafe(self, v: VehicleView, p: Perception, dt_s: float) -> Decision | None:
@@ -220,9 +226,26 @@ class Mission:
         if err is not None:
             return self._track(v, err, dt_s)
         if v.t_s - self._t_seen > self.cfg.lost_after_s:
+            if self._blind_final_ok(v):
+                self._go(Phase.FINAL, v.t_s)
+                d = self._on_final(v, p, dt_s)
+                return Decision(
+                    d.phase, d.actions, d.vel_ned_m_s, reason="target lost low: final on the last estimate"
+                )
             self._go(Phase.ACQUIRE, v.t_s)
             return Decision(self.phase, vel_ned_m_s=self.controller.hold(dt_s), reason="target lost")
         return Decision(self.phase, vel_ned_m_s=self.controller.hold(dt_s), reason="target unseen")
+
+    def _blind_final_ok(self, v: VehicleView) -> bool:
+        """Lost near the ground while aligned: the detector gave up on a pad too big for it."""
+        last = self._last_error
+        return (
+            last is not None
+            and last.aligned
+            and self.controller.pad_estimate_ned_m is not None
+            and v.height_m is not None
+            and v.height_m <= self.blind_final_max_height_m
+        )
 
     def _track(self, v: VehicleView, err: BoxError, dt_s: float) -> Decision:
         if err.overflow and err.aligned:
@@ -237,7 +260,9 @@ class Mission:
             self._go(Phase.LAND, v.t_s)
             self._land_commanded = True
             return Decision(self.phase, (Action.LAND,), reason="touchdown")
-        return Decision(self.phase, vel_ned_m_s=self.controller.final(dt_s, v.pos_ned_m), error=err)
+        return Decision(
+            self.phase, vel_ned_m_s=self.controller.final(dt_s, v.pos_ned_m, v.range_m), error=err
+        )
 
     def _on_land(self, v: VehicleView, p: Perception, dt_s: float) -> Decision:
         if v.on_ground and self._t_landed == math.inf:

@@ -1,7 +1,7 @@
 """Zenoh session settings shared by everything in the companion: peer mode, one endpoint, no multicast.
 
-The companion connects to the SITL's (or a real camera driver's) peer endpoint and listens on nothing,
-so several vehicle pairs on one host never see each other. Zenoh retries the connection in the
+The companion connects to the SITL's (or a real camera driver's) peer endpoint and listens only on an
+ephemeral loopback port; with multicast scouting off, pairs on one host never discover each other. Zenoh retries the connection in the
 background, so opening never fails because the other side is not up yet.
 """
 
@@ -21,7 +21,10 @@ def session_config(connect_endpoints: list[str], listen_endpoints: list[str] | N
     return conf
 
 
-def open_session(connect_endpoint: str) -> zenoh.Session:
+def open_session(connect_endpoint: str, listen_endpoint: str | None = "tcp/127.0.0.1:0") -> zenoh.Session:
+    """Connect to ``connect_endpoint``; also listen on an ephemeral loopback port so that other peers
+    of the SITL (ground station, tools) that learn of us by gossip can reach us directly (peers do
+    not forward for each other)."""
     if not connect_endpoint or "/" not in connect_endpoint:
         raise ValueError(f"zenoh endpoint must look like 'tcp/127.0.0.1:7447', got {connect_endpoint!r}")
-    return zenoh.open(session_config([connect_endpoint]))
+    return zenoh.open(session_config([connect_endpoint], [listen_endpoint] if listen_endpoint else []))

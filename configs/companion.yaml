@@ -14,22 +14,27 @@ camera:
 detector:
   model_path: models/helipad.pt
   min_confidence: 0.25
+  num_threads: 1           # torch threads: on a shared 2-core computer, 2 threads spin against the SITL
 tracker:                   # SORT, paper values
   max_age: 10
   min_hits: 3
   iou_threshold: 0.3
 control:
   horizontal: {kp: 0.4, ki: 0.02, kd: 0.1, integral_limit_m_s: 0.5, derivative_tau_s: 0.3}
-  vertical: {kp: 0.3, ki: 0.0, kd: 0.0, integral_limit_m_s: 0.5, derivative_tau_s: 0.3}
+  vertical: {kp: 0.6, ki: 0.0, kd: 0.0, integral_limit_m_s: 0.5, derivative_tau_s: 0.3}
   max_horizontal_speed_m_s: 1.0
-  max_descent_speed_m_s: 1.0
+  max_descent_speed_m_s: 2.0
   max_climb_speed_m_s: 1.0
   max_accel_m_s2: 1.0
   align_cone_deg: 10.0
-  target_box_frac: 0.5
+  target_box_frac: 0.9
   handover_size_ratio: 0.9
-  final_descent_speed_m_s: 0.7
+  final_descent_speed_m_s: 1.0
   touchdown_range_m: 0.6
+  touchdown_speed_m_s: 0.5
+  flare_range_m: 4.0
+  blind_final_max_height_m: 20.0
+  pad_estimate_alpha: 0.3
 mission:
   auto_land: false
   takeoff_if_on_ground: true

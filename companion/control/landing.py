@@ -12,7 +12,8 @@ vertical speed to its climb/descent limits, then a rate limit on the whole comma
 limit). The vehicle only descends while the pad lies inside the alignment cone (horizontal error <=
 tan(cone) * height). Below the hand-over height the pad overflows the frame: the final descent then
 flies on the rangefinder at a fixed rate, steering to the last good pad estimate in local NED
-(vehicle position + measured offset), so a pad that fills or leaves the frame no longer matters.
+(vehicle position + measured offset, exponentially averaged over the measurements: the pad does not
+move, the box does jitter), so a pad that fills or leaves the frame no longer matters.
 """
 
 from __future__ import annotations
@@ -88,7 +89,10 @@ class LandingController:
         """Velocity command (NED, m/s) towards the pad; descends only when ``err.aligned``."""
         c = self.cfg
         if pos_ned_m is not None:
-            self.pad_estimate_ned_m = np.asarray(pos_ned_m, dtype=float)[:2] + err.error_ned_m[:2]
+            pad = np.asarray(pos_ned_m, dtype=float)[:2] + err.error_ned_m[:2]
+            a = c.pad_estimate_alpha
+            prev = self.pad_estimate_ned_m
+            self.pad_estimate_ned_m = pad if prev is None else (1 - a) * prev + a * pad
         horiz = self._horizontal(err.error_ned_m[:2], dt_s)
         v_down = self._pid_d.update(
             float(err.error_ned_m[2]), dt_s, out_limit=max(c.max_descent_speed_m_s, c.max_climb_speed_m_s)
@@ -97,13 +101,19 @@ class LandingController:
             v_down = min(v_down, 0.0)
         return self._limit(np.array([horiz[0], horiz[1], v_down]), dt_s)
 
-    def final(self, dt_s: float, pos_ned_m: np.ndarray | None) -> np.ndarray:
-        """Final descent: fixed rate down, steering to the last pad estimate (or none without one)."""
+    def final(self, dt_s: float, pos_ned_m: np.ndarray | None, range_m: float | None) -> np.ndarray:
+        """Final descent on the rangefinder: ``final_descent_speed_m_s``, slowing linearly to
+        ``touchdown_speed_m_s`` below ``flare_range_m``, steering to the last pad estimate (if any)."""
+        c = self.cfg
         if pos_ned_m is None or self.pad_estimate_ned_m is None:
             horiz = np.zeros(2)
         else:
             horiz = self._horizontal(self.pad_estimate_ned_m - np.asarray(pos_ned_m, dtype=float)[:2], dt_s)
-        return self._limit(np.array([horiz[0], horiz[1], self.cfg.final_descent_speed_m_s]), dt_s)
+        v_down = c.final_descent_speed_m_s
+        if range_m is not None and c.flare_range_m > 0 and range_m < c.flare_range_m:
+            frac = max(range_m, 0.0) / c.flare_range_m
+            v_down = c.touchdown_speed_m_s + frac * (c.final_descent_speed_m_s - c.touchdown_speed_m_s)
+        return self._limit(np.array([horiz[0], horiz[1], v_down]), dt_s)
 
     def hold(self, dt_s: float, climb_m_s: float = 0.0) -> np.ndarray:
         """Stop (rate-limited) and optionally climb at ``climb_m_s``; integrators are cleared."""

@@ -147,3 +147,12 @@ def test_closed_loop_point_mass_reaches_the_hand_over_over_the_pad():
     h_handover = 10.0 * (math.cos(math.radians(30)) + math.sin(math.radians(30))) / 0.9
     assert np.linalg.norm(pos[:2]) < 1.0 and -pos[2] == pytest.approx(h_handover, abs=0.5)
     np.testing.assert_allclose(ctl.pad_estimate_ned_m, [0, 0], atol=1.0)
+
+
+def test_final_descent_flares_to_touchdown_speed():
+    ctl = make_controller(
+        final_descent_speed_m_s=1.0, touchdown_speed_m_s=0.4, flare_range_m=4.0, max_accel_m_s2=20.0
+    )
+    speeds = {r: ctl.final(0.1, None, r)[2] for r in (10.0, 4.0, 2.0, 0.0)}
+    assert speeds[10.0] == pytest.approx(1.0) and speeds[4.0] == pytest.approx(1.0)
+    assert speeds[2.0] == pytest.approx(0.7) and speeds[0.0] == pytest.approx(0.4)

@@ -1,6 +1,7 @@
 import math
 
 import numpy as np
+import pytest
 
 from companion.config import ControlConfig, MissionConfig
 from companion.control import Intrinsics, euler_to_quat, ned_to_pixel
@@ -146,3 +147,30 @@ def test_abort_and_pilot_takeover():
     in_track(m, pos)
     d = m.step(view(2.0, pos, offboard=False), seen(pos), 0.1)  # the pilot switched to another mode
     assert d.phase is Phase.ABORTED and "left offboard" in d.reason
+
+
+def test_pad_lost_low_and_aligned_starts_the_final_descent_on_the_estimate():
+    m = mission(lost_after_s=1.0)
+    pos = np.array([0.5, 0.3, -15.0])  # below blind_final_max_height_m, nearly over the pad
+    in_track(m, pos)
+    t = 0.3
+    while m.phase is Phase.TRACK and t < 5:
+        d = m.step(view(t, pos, offboard=True), NOTHING, 0.1)
+        t += 0.1
+    assert d.phase is Phase.FINAL and "lost low" in d.reason
+    for _ in range(30):
+        d = m.step(view(t, pos, offboard=True, range_m=13.8), NOTHING, 0.1)
+        t += 0.1
+    assert d.vel_ned_m_s[2] == pytest.approx(ControlConfig().final_descent_speed_m_s)
+    assert d.vel_ned_m_s[0] < 0 and d.vel_ned_m_s[1] < 0  # steering back over the pad estimate
+
+
+def test_pad_lost_high_goes_back_to_acquire():
+    m = mission(lost_after_s=1.0)
+    pos = np.array([0.5, 0.3, -28.0])
+    in_track(m, pos)
+    t = 0.3
+    while m.phase is Phase.TRACK and t < 5:
+        m.step(view(t, pos, offboard=True), NOTHING, 0.1)
+        t += 0.1
+    assert m.phase is Phase.ACQUIRE
