@@ -1,6 +1,7 @@
-"""Renders, encodes and publishes camera frames in a worker thread, so the 200 Hz physics never waits
-for the renderer in realtime (a frame due while the previous one is still rendering is dropped and
-counted). In lockstep the sim loop waits for each frame (``submit(..., wait=True)``)."""
+"""Renders, encodes and publishes camera frames off the sim loop, so the 200 Hz physics never waits for
+the renderer in realtime (a frame due while the previous one is still rendering is dropped and counted).
+The worker thread hands each pose to the renderer child process (``render_process``) and publishes the
+answer. In lockstep the sim loop waits for each frame (``submit(..., wait=True)``)."""
 
 from __future__ import annotations
 
@@ -34,8 +35,8 @@ class FrameInfo:
 
 
 class CameraWorker:
-    def __init__(self, camera, publish: Callable[[bytes, bytes], None]) -> None:
-        self.camera = camera
+    def __init__(self, renderer, publish: Callable[[bytes, bytes], None]) -> None:
+        self.renderer = renderer  # RenderProcess (or anything with render_encode/set_condition/close)
         self._publish = publish
         self._cond = threading.Condition()
         self._job: FrameJob | None = None
@@ -66,7 +67,7 @@ class CameraWorker:
     def set_condition(self, name: str, seed: int) -> None:
         with self._cond:
             self._cond.wait_for(lambda: not self._busy, timeout=30.0)
-            self.camera.set_condition(name, seed)
+            self.renderer.set_condition(name, seed)
 
     def _run(self) -> None:
         while True:
@@ -86,12 +87,11 @@ class CameraWorker:
                 self._cond.notify_all()
 
     def _render(self, job: FrameJob) -> None:
-        frame = self.camera.render(
-            job.pos_ned_m, job.quat_wxyz, job.vel_ned_m_s, job.omega_body_rad_s, job.t_s
+        payload, header_json, pad_box = self.renderer.render_encode(
+            job.seq, job.t_s, job.pos_ned_m, job.quat_wxyz, job.vel_ned_m_s, job.omega_body_rad_s
         )
-        payload, header = self.camera.encode(frame, job.seq, int(round(job.t_s * 1e6)))
-        self._publish(payload, header.encode())
-        box = None if frame.pad_box_px is None else tuple(float(x) for x in frame.pad_box_px)
+        self._publish(payload, header_json)
+        box = None if pad_box is None else tuple(float(x) for x in pad_box)
         self.latest = FrameInfo(job.seq, job.t_s, box)
         self.published += 1
 
@@ -100,3 +100,4 @@ class CameraWorker:
             self._stop = True
             self._cond.notify_all()
         self._thread.join(timeout=5.0)
+        self.renderer.close()

@@ -34,16 +34,10 @@ def _links(cfg: SitlConfig, ports: InstancePorts) -> dict[str, MavLink]:
 
 
 def _camera(cfg: SitlConfig):
-    try:
-        from sitl.camera import Camera
-    except ImportError as exc:
-        raise LaunchError(f"camera renderer not available ({exc}); start with --no-camera") from None
-    try:
-        return Camera.from_config(
-            cfg.camera_config, cfg.world_config, condition=cfg.scenario.condition, seed=cfg.scenario.seed
-        )
-    except (ValueError, FileNotFoundError, KeyError) as exc:
-        raise LaunchError(f"camera: {exc}") from None
+    from sitl.app.render_process import RenderProcess, RenderSpec
+
+    spec = RenderSpec(cfg.camera_config, cfg.world_config, cfg.scenario.condition, cfg.scenario.seed)
+    return RenderProcess(spec)
 
 
 def _pad_ned(cfg: SitlConfig) -> tuple[float, float, float]:
@@ -71,9 +65,15 @@ def build(cfg: SitlConfig, ports: InstancePorts, keys: Keys):
         from sitl.app.runner import SitlProcess
         from sitl.vehicle import VehicleSim
 
-        camera = _camera(cfg) if cfg.scenario.camera else None
+        camera = _camera(cfg) if cfg.scenario.camera else None  # the child builds its world meanwhile
         vehicle = VehicleSim(cfg.vehicle_config)
-        proc = SitlProcess(cfg, vehicle, camera, zen, _pad_ned(cfg))
+        if camera is not None:
+            try:
+                camera.wait_ready()
+            except (ValueError, RuntimeError) as exc:
+                raise LaunchError(f"camera: {exc}") from None
+        pad = camera.pad_ned_m if camera is not None else _pad_ned(cfg)
+        proc = SitlProcess(cfg, vehicle, camera, zen, pad)
     except ZenohError as exc:
         for link in links.values():
             link.close()

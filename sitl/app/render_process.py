@@ -1,0 +1,117 @@
+"""The camera renderer in a child process, so rendering never holds the simulator's GIL.
+
+A thread-based renderer still stalls the 200 Hz loop for tens of milliseconds (numpy/OpenCV work that
+keeps the GIL), so the SITL runs the renderer (interface 2, ``sitl.camera.Camera``) in a ``spawn``ed
+child (no fork after JAX started its threads) and talks to it over a pipe: a pose in, the encoded frame,
+its header and the true pad box out. Publishing stays in the parent (one Zenoh session per process).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import logging
+import multiprocessing as mp
+import os
+from dataclasses import dataclass
+
+log = logging.getLogger(__name__)
+
+
+@dataclass(frozen=True)
+class RenderSpec:
+    camera_config: str | None
+    world_config: str | None
+    condition: str
+    seed: int
+
+
+def _serve(conn, spec: RenderSpec) -> None:
+    os.environ.setdefault("OMP_NUM_THREADS", "1")
+    import cv2
+
+    from sitl.camera import Camera
+
+    cv2.setNumThreads(1)
+    try:
+        cam = Camera.from_config(
+            spec.camera_config, spec.world_config, condition=spec.condition, seed=spec.seed
+        )
+    except Exception as exc:  # reported to the parent, which turns it into a one-line launch error
+        conn.send(("error", f"{type(exc).__name__}: {exc}"))
+        return
+    conn.send(("ready", {"rate_hz": cam.rate_hz, "pad_ned_m": [float(x) for x in cam.pad_ned_m]}))
+    while True:
+        try:
+            msg = conn.recv()
+        except EOFError:
+            return
+        op = msg[0]
+        try:
+            if op == "stop":
+                return
+            if op == "condition":
+                cam.set_condition(msg[1], msg[2])
+                conn.send(("ok", None))
+            elif op == "render":
+                _, seq, t_s, pos, quat, vel, omega = msg
+                frame = cam.render(pos, quat, vel, omega, t_s)
+                payload, header = cam.encode(frame, seq, int(round(t_s * 1e6)))
+                conn.send(("frame", (payload, header.encode(), frame.pad_box_px)))
+        except Exception as exc:  # a bad request must not kill the renderer; the parent logs it
+            conn.send(("error", f"{type(exc).__name__}: {exc}"))
+
+
+class RenderProcess:
+    """Parent-side handle: ``render(...)`` and ``set_condition(...)`` block on the child's answer."""
+
+    def __init__(self, spec: RenderSpec, start_timeout_s: float = 120.0) -> None:
+        ctx = mp.get_context("spawn")
+        self._conn, child = ctx.Pipe()
+        self._proc = ctx.Process(target=_serve, args=(child, spec), name="sitl-camera", daemon=True)
+        self._proc.start()
+        child.close()
+        self._start_timeout_s = start_timeout_s
+        self.rate_hz = 0.0
+        self.pad_ned_m = (0.0, 0.0, 0.0)
+
+    def wait_ready(self) -> RenderProcess:
+        """Block until the child has built its world (start it early, wait late: both take seconds)."""
+        try:
+            if not self._conn.poll(self._start_timeout_s):
+                raise RuntimeError("camera renderer did not start")
+            kind, info = self._conn.recv()
+        except EOFError:
+            self.close()
+            raise RuntimeError("camera renderer exited while starting") from None
+        except RuntimeError:
+            self.close()
+            raise
+        if kind != "ready":
+            self.close()
+            raise ValueError(info)
+        self.rate_hz = float(info["rate_hz"])
+        self.pad_ned_m = tuple(info["pad_ned_m"])
+        return self
+
+    def _ask(self, msg: tuple):
+        self._conn.send(msg)
+        kind, value = self._conn.recv()
+        if kind == "error":
+            raise ValueError(value)
+        return value
+
+    def set_condition(self, name: str, seed: int) -> None:
+        self._ask(("condition", name, int(seed)))
+
+    def render_encode(self, seq: int, t_s: float, pos, quat, vel, omega) -> tuple[bytes, bytes, tuple | None]:
+        """(payload, header JSON, pad box or None) of the frame at this pose."""
+        return self._ask(("render", seq, t_s, list(map(float, pos)), list(map(float, quat)),
+                          list(map(float, vel)), list(map(float, omega))))  # fmt: skip
+
+    def close(self) -> None:
+        with contextlib.suppress(OSError):
+            self._conn.send(("stop",))
+        self._proc.join(timeout=3.0)
+        if self._proc.is_alive():
+            self._proc.terminate()
+            self._proc.join(timeout=3.0)
