@@ -127,7 +127,7 @@ def _road_segments(
                 scene.add(rect(ne(end, k + 0.3), 3.0, 0.55, heading), MARK_WHITE)
         for i, d in enumerate(np.arange(s0, s1, cfg.street_light_spacing_m)):
             n, e = ne(d, (1 if i % 2 else -1) * (w / 2 + 1.0))
-            scene.lights.append(Light(n, e, 8.0, SODIUM, 0.006, 700.0))
+            scene.lights.append(Light(n, e, 8.0, SODIUM, 0.02, 700.0))
         for _ in range(rng.poisson((s1 - s0) / 45.0)):
             lane = rng.choice([-1, 1]) * w / 4
             _car(scene, ne(rng.uniform(s0, s1), lane), heading + (np.pi if lane < 0 else 0.0), rng, True)
@@ -193,7 +193,7 @@ def _parking_block(scene: Scene, inner, rng) -> None:
                     _car(
                         scene, (sn + dn + rng.normal(0, 0.15), e + 1.3), rng.choice([0.0, np.pi]), rng, False
                     )
-        scene.lights.append(Light(row_n + 8.0, (e0 + e1) / 2, 9.0, LED_WHITE, 0.01, 700.0))
+        scene.lights.append(Light(row_n + 8.0, (e0 + e1) / 2, 9.0, LED_WHITE, 0.03, 700.0))
 
 
 def _park_block(scene: Scene, inner, rng, sun_ne) -> None:
