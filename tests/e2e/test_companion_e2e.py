@@ -5,7 +5,8 @@
 - the companion is killed mid-descent: the SITL's offboard failsafe holds the vehicle (no fall,
   drift < 2 m over 10 s of sim time);
 - the camera stream stops mid-descent: the companion holds (failsafe_hold, no descent), and resumes
-  the landing when frames return.
+  the landing when frames return (this one in realtime, as on the aircraft, and started by the
+  ``companion/command`` queryable instead of --auto-land).
 """
 
 from __future__ import annotations
@@ -21,12 +22,23 @@ import threading
 import time
 from pathlib import Path
 
+import numpy as np
 import pytest
 import yaml
 import zenoh
 
 from companion.zenoh_io import open_session
-from msgs import CompanionPhase, CompanionStatus, Keys, SimControlReply, SimControlRequest, SimTruth
+from msgs import (
+    CompanionCommand,
+    CompanionPhase,
+    CompanionStatus,
+    Keys,
+    SimControlReply,
+    SimControlRequest,
+    SimOp,
+    SimTruth,
+)
+from msgs.companion import CompanionOp
 
 pytestmark = pytest.mark.e2e
 
@@ -97,9 +109,9 @@ class Stack:
         self._lock = threading.Lock()
         self.session: zenoh.Session | None = None
 
-    def start_sitl(self) -> None:
+    def start_sitl(self, clock: str) -> None:
         n, e, d = START_NED
-        cmd = [sys.executable, "-m", "sitl", "--clock", "lockstep", "--start-ned", str(n), str(e), str(d),
+        cmd = [sys.executable, "-m", "sitl", "--clock", clock, "--start-ned", str(n), str(e), str(d),
                "--condition", "day", "--seed", "1", "--offboard-port", str(self.offboard_port),
                "--gcs-port", str(self.gcs_port), "--zenoh-port", str(self.zenoh_port)]  # fmt: skip
         self.procs["sitl"] = sitl = Proc("sitl", cmd, self.logdir)
@@ -133,6 +145,12 @@ class Stack:
                 return SimControlReply.decode(reply.ok.payload.to_bytes())
         raise AssertionError(f"no reply to {req}")
 
+    def command(self, payload: bytes) -> SimControlReply:
+        for reply in self.session.get(KEYS.companion_command, payload=payload, timeout=10.0):
+            if reply.ok is not None:
+                return SimControlReply.decode(reply.ok.payload.to_bytes())
+        raise AssertionError(f"no reply to the command {payload!r}")
+
     def wait_until(self, what: str, cond, timeout_wall_s: float) -> None:
         deadline = time.monotonic() + timeout_wall_s
         while time.monotonic() < deadline:
@@ -154,10 +172,10 @@ class Stack:
 
 
 @pytest.fixture
-def stack(tmp_path):
+def stack(tmp_path, request):
     s = Stack(tmp_path)
     try:
-        s.start_sitl()
+        s.start_sitl(request.param)
         yield s
     finally:
         s.close()
@@ -175,6 +193,7 @@ def in_phase(*phases: CompanionPhase):
     return lambda t, s: s is not None and s.phase in phases
 
 
+@pytest.mark.parametrize("stack", ["lockstep"], indirect=True)
 def test_lockstep_auto_landing_from_8m_off_30m_up(stack):
     stack.start_companion("--auto-land")
     stack.wait_until("touchdown and disarm", lambda t, s: t.landed and not t.armed, 420.0)
@@ -183,3 +202,46 @@ def test_lockstep_auto_landing_from_8m_off_30m_up(stack):
     assert abs(height_of_gear(t)) <= 1.0, t
     phases = {s.phase for s in stack.status_log}
     assert {CompanionPhase.TRACK, CompanionPhase.FINAL, CompanionPhase.LAND} <= phases
+
+
+def height(t: SimTruth) -> float:
+    return t.pad_ned_m[2] - t.pos_ned_m[2]
+
+
+def descending(t: SimTruth, s: CompanionStatus | None) -> bool:
+    return s is not None and s.phase is CompanionPhase.TRACK and t.vel_ned_m_s[2] > 0.4
+
+
+@pytest.mark.parametrize("stack", ["realtime"], indirect=True)
+def test_camera_loss_holds_and_resumes_then_companion_loss_fails_safe(stack):
+    """Realtime, as on the aircraft: the camera stops mid-descent, then the companion dies mid-descent."""
+    companion = stack.start_companion()  # no --auto-land: the landing starts on the Zenoh command
+    stack.wait_until("hold", in_phase(CompanionPhase.HOLD), 120.0)
+    bad = stack.command(b'{"op": "loiter"}')
+    assert not bad.ok and "loiter" in bad.error
+    assert stack.command(CompanionCommand(CompanionOp.LAND).encode()).ok
+    stack.wait_until("descent", descending, 180.0)
+
+    assert stack.sim_control(SimControlRequest(SimOp.CAMERA, enabled=False)).ok
+    stack.wait_until("failsafe hold", in_phase(CompanionPhase.FAILSAFE_HOLD), 10.0)
+    time.sleep(2.0)  # the vehicle brakes (acceleration-limited), then holds
+    h0, t0 = height(stack.truth), stack.truth.t_s
+    stack.wait_until("3 s of hold", lambda t, s: t.t_s >= t0 + 3.0, 30.0)
+    t = stack.truth
+    assert stack.status.phase is CompanionPhase.FAILSAFE_HOLD and stack.status.reason == "camera stale"
+    assert abs(height(t) - h0) < 0.5 and abs(t.vel_ned_m_s[2]) < 0.3, t
+
+    assert stack.sim_control(SimControlRequest(SimOp.CAMERA, enabled=True)).ok
+    stack.wait_until("landing resumed", lambda t, s: descending(t, s) and height(t) < h0 - 1.0, 60.0)
+
+    companion.stop(signal.SIGKILL)  # mid-descent: no more setpoints, the autopilot's failsafe takes over
+    time.sleep(0.1)
+    t_kill, h_kill = stack.truth.t_s, height(stack.truth)
+    stack.wait_until("failsafe engaged", lambda t, s: t.t_s >= t_kill + 2.5, 30.0)
+    p0 = np.array(stack.truth.pos_ned_m)
+    stack.wait_until("10 s of failsafe hold", lambda t, s: t.t_s >= t_kill + 12.5, 60.0)
+    t = stack.truth
+    drift = float(np.linalg.norm(np.array(t.pos_ned_m) - p0))
+    assert t.mode != "offboard" and not t.landed and t.armed, t
+    assert drift < 2.0, (drift, t)
+    assert height(t) > h_kill - 4.0, (h_kill, t)  # no fall: only the braking after the 1 s loss timeout
