@@ -25,7 +25,9 @@ class LinkConfig(FrozenConfig):
     key_prefix: str = Field("", description="Zenoh key prefix; '' -> vtol/{N+1}")
     mavsdk_system_id: int = Field(0, ge=0, le=255, description="MAVSDK's own sysid; 0 -> the vehicle's sysid")
     mavsdk_component_id: int = Field(195, ge=1, le=255, description="MAVSDK's own component id (onboard)")
-    connect_timeout_s: float = Field(30.0, gt=0, le=600, description="wait for the first autopilot [s]")
+    connect_timeout_s: float = Field(
+        30.0, gt=0, le=600, description="log a warning each time this passes without an autopilot [s]"
+    )
     telemetry_rate_hz: float = Field(50.0, gt=0, le=200, description="requested attitude/position rate [Hz]")
     pose_wait_s: float = Field(0.25, ge=0, le=2, description="max wait for telemetry at a frame's stamp [s]")
 

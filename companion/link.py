@@ -84,9 +84,11 @@ class AutopilotLink:
         self._mavsdk = Mavsdk(conf)
         await self._mavsdk.add_any_connection(self.url)
         log.info("link: listening on %s for an autopilot", self.url)
-        self._system = await self._mavsdk.first_autopilot(timeout_s=self.cfg.connect_timeout_s)
-        if self._system is None:
-            raise ConnectionError(f"no autopilot on {self.url} within {self.cfg.connect_timeout_s} s")
+        while (system := await self._mavsdk.first_autopilot(timeout_s=self.cfg.connect_timeout_s)) is None:
+            log.warning(
+                "link: no autopilot on %s for %.0f s; still waiting", self.url, self.cfg.connect_timeout_s
+            )
+        self._system = system
         self.telemetry.connected = True
         self._tm = TelemetryAsync(self._system)
         self.action = ActionAsync(self._system)
