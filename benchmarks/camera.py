@@ -72,8 +72,13 @@ def bench_render(cam: Camera, frames: list[tuple]) -> dict:
     wall, cpu = _time(full, frames)
     b_wall, b_cpu = _time(bare, frames)
     n = len(frames)
-    return {"fps_wall": n / wall, "fps_cpu": n / cpu, "baseline_fps_cpu": n / b_cpu, "vs_baseline": cpu / b_cpu,
-            "ms_per_frame_cpu": 1e3 * cpu / n}
+    return {
+        "fps_wall": n / wall,
+        "fps_cpu": n / cpu,
+        "baseline_fps_cpu": n / b_cpu,
+        "vs_baseline": cpu / b_cpu,
+        "ms_per_frame_cpu": 1e3 * cpu / n,
+    }
 
 
 def _free_port() -> int:
@@ -90,10 +95,28 @@ def bench_latency(frames: int, rate_hz: float) -> dict:
     port = _free_port()
     with tempfile.TemporaryDirectory() as tmp:
         world = Path(tmp) / "world.yaml"
-        world.write_text("surroundings: false\ntexture: {base_texel_m: 0.05, level_size_px: 1024, levels: 4}\n")
-        cmd = [sys.executable, "-m", "sitl.camera", "publish", "--zenoh-listen", f"tcp/127.0.0.1:{port}",
-               "--world-config", str(world), "--frames", str(frames), "--rate-hz", str(rate_hz), "--wall-stamps",
-               "--instance", "5", "--descent-m-s", "1.0"]
+        world.write_text(
+            "surroundings: false\ntexture: {base_texel_m: 0.05, level_size_px: 1024, levels: 4}\n"
+        )
+        cmd = [
+            sys.executable,
+            "-m",
+            "sitl.camera",
+            "publish",
+            "--zenoh-listen",
+            f"tcp/127.0.0.1:{port}",
+            "--world-config",
+            str(world),
+            "--frames",
+            str(frames),
+            "--rate-hz",
+            str(rate_hz),
+            "--wall-stamps",
+            "--instance",
+            "5",
+            "--descent-m-s",
+            "1.0",
+        ]
         pub = subprocess.Popen(cmd, cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
         lat_ms: list[float] = []
         done = threading.Event()
@@ -121,8 +144,11 @@ def bench_latency(frames: int, rate_hz: float) -> dict:
                 pub.kill()
                 pub.wait()
     a = np.array(lat_ms)
-    return {"frames": int(a.size), "p50_ms": float(np.percentile(a, 50)) if a.size else None,
-            "p99_ms": float(np.percentile(a, 99)) if a.size else None}
+    return {
+        "frames": int(a.size),
+        "p50_ms": float(np.percentile(a, 50)) if a.size else None,
+        "p99_ms": float(np.percentile(a, 99)) if a.size else None,
+    }
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -135,7 +161,9 @@ def main(argv: list[str] | None = None) -> int:
     world = get_world(load_world_config())
     frames = trajectory(args.frames)
     results: dict = {"render": {}, "targets_fps": TARGETS_FPS}
-    print(f"{'size':>8} {'condition':>11} {'fps cpu':>8} {'fps wall':>8} {'ms/frame':>8} {'baseline':>8} {'x base':>6}")
+    print(
+        f"{'size':>8} {'condition':>11} {'fps cpu':>8} {'fps wall':>8} {'ms/frame':>8} {'baseline':>8} {'x base':>6}"
+    )
     for w, h in RESOLUTIONS:
         cfg = load_camera_config(overrides={"width_px": w, "height_px": h})
         cam = Camera(cfg, world, Condition.DAY, 0)
@@ -143,11 +171,15 @@ def main(argv: list[str] | None = None) -> int:
             cam.set_condition(cond, 0)
             r = bench_render(cam, frames)
             results["render"][f"{w}x{h}/{cond.value}"] = r
-            print(f"{w}x{h:<4} {cond.value:>11} {r['fps_cpu']:8.1f} {r['fps_wall']:8.1f} {r['ms_per_frame_cpu']:8.2f} "
-                  f"{r['baseline_fps_cpu']:8.1f} {r['vs_baseline']:6.2f}")
+            print(
+                f"{w}x{h:<4} {cond.value:>11} {r['fps_cpu']:8.1f} {r['fps_wall']:8.1f} {r['ms_per_frame_cpu']:8.2f} "
+                f"{r['baseline_fps_cpu']:8.1f} {r['vs_baseline']:6.2f}"
+            )
     results["zenoh_latency"] = lat = bench_latency(args.latency_frames, 20.0)
-    print(f"zenoh publish->receive latency over {lat['frames']} frames: p50 {lat['p50_ms']:.2f} ms, "
-          f"p99 {lat['p99_ms']:.2f} ms")
+    print(
+        f"zenoh publish->receive latency over {lat['frames']} frames: p50 {lat['p50_ms']:.2f} ms, "
+        f"p99 {lat['p99_ms']:.2f} ms"
+    )
     ok = all(results["render"][f"448x448/{c}"]["fps_cpu"] >= t for c, t in TARGETS_FPS.items())
     results["targets_met"] = ok
     print("targets (448x448, cpu time):", "met" if ok else "NOT met", TARGETS_FPS)

@@ -50,7 +50,9 @@ def record(session: zenoh.Session, key: str, out: Path, count: int | None, durat
 
     def on_sample(sample: zenoh.Sample) -> None:
         att = sample.attachment
-        inbox.put((time.time_ns() // 1000, sample.payload.to_bytes(), None if att is None else att.to_bytes()))
+        inbox.put(
+            (time.time_ns() // 1000, sample.payload.to_bytes(), None if att is None else att.to_bytes())
+        )
 
     received = rejected = 0
     t0 = time.monotonic()
@@ -70,7 +72,9 @@ def record(session: zenoh.Session, key: str, out: Path, count: int | None, durat
                     continue
                 name = f"frame_{frame.header.seq:06d}.{_EXT[frame.header.encoding]}"
                 (out / name).write_bytes(frame.payload)
-                index.write(json.dumps({**asdict(frame.header), "file": name, "recv_wall_us": recv_us}) + "\n")
+                index.write(
+                    json.dumps({**asdict(frame.header), "file": name, "recv_wall_us": recv_us}) + "\n"
+                )
                 received += 1
     finally:
         sub.undeclare()
@@ -79,9 +83,13 @@ def record(session: zenoh.Session, key: str, out: Path, count: int | None, durat
 
 def _parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(prog="python -m groundstation record", description=__doc__.split("\n\n")[0])
-    ap.add_argument("--instance", type=int, default=0, help="vehicle instance N (key vtol/{N+1}, port 7447+N)")
+    ap.add_argument(
+        "--instance", type=int, default=0, help="vehicle instance N (key vtol/{N+1}, port 7447+N)"
+    )
     ap.add_argument("--out", type=Path, required=True, help="directory for the frames and frames.jsonl")
-    ap.add_argument("--zenoh-connect", default=None, help="endpoint of the SITL's peer (default tcp/127.0.0.1:7447+N)")
+    ap.add_argument(
+        "--zenoh-connect", default=None, help="endpoint of the SITL's peer (default tcp/127.0.0.1:7447+N)"
+    )
     ap.add_argument("--count", type=int, default=None, help="stop after this many frames")
     ap.add_argument("--duration-s", type=float, default=3600.0, help="stop after this long, s")
     return ap
@@ -104,6 +112,9 @@ def main(argv: list[str]) -> int:
         print(f"RECORDING {key} from {connect}", flush=True)
         res = record(session, key, args.out, args.count, args.duration_s)
     rate = res.received / res.elapsed_s if res.elapsed_s > 0 else 0.0
-    print(f"recorded {res.received} frames ({res.rejected} rejected) in {res.elapsed_s:.1f} s "
-          f"({rate:.1f} frames/s) into {args.out}", flush=True)
+    print(
+        f"recorded {res.received} frames ({res.rejected} rejected) in {res.elapsed_s:.1f} s "
+        f"({rate:.1f} frames/s) into {args.out}",
+        flush=True,
+    )
     return 0 if res.received > 0 else 1

@@ -25,7 +25,9 @@ GRID_OFFSET_FRACTION = 0.25  # the grid's pad sits off-centre by a quarter of th
 
 
 def _common(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--camera-config", type=Path, default=None, help="camera YAML (default configs/camera.yaml)")
+    p.add_argument(
+        "--camera-config", type=Path, default=None, help="camera YAML (default configs/camera.yaml)"
+    )
     p.add_argument("--world-config", type=Path, default=None, help="world YAML (default configs/world.yaml)")
     p.add_argument("--seed", type=int, default=0, help="noise and weather seed")
     p.add_argument("--threads", type=int, default=1, help="OpenCV threads")
@@ -37,10 +39,22 @@ def _parser() -> argparse.ArgumentParser:
     s = sub.add_parser("snapshot", help="render one frame to an image file")
     _common(s)
     s.add_argument("--condition", default=Condition.DAY.value, help="condition preset (configs/conditions)")
-    s.add_argument("--pose", type=float, nargs=6, required=True, metavar=("N", "E", "D", "ROLL", "PITCH", "YAW"),
-                   help="vehicle position NED (m) and attitude (deg)")
-    s.add_argument("--vel", type=float, nargs=3, default=(0.0, 0.0, 0.0), metavar=("VN", "VE", "VD"),
-                   help="velocity NED, m/s (motion blur)")
+    s.add_argument(
+        "--pose",
+        type=float,
+        nargs=6,
+        required=True,
+        metavar=("N", "E", "D", "ROLL", "PITCH", "YAW"),
+        help="vehicle position NED (m) and attitude (deg)",
+    )
+    s.add_argument(
+        "--vel",
+        type=float,
+        nargs=3,
+        default=(0.0, 0.0, 0.0),
+        metavar=("VN", "VE", "VD"),
+        help="velocity NED, m/s (motion blur)",
+    )
     s.add_argument("--t", type=float, default=0.0, help="sim time, s")
     s.add_argument("--box", action="store_true", help="draw the true pad box")
     s.add_argument("--out", type=Path, required=True)
@@ -52,7 +66,9 @@ def _parser() -> argparse.ArgumentParser:
     _common(pb)
     pb.add_argument("--condition", default=Condition.DAY.value)
     pb.add_argument("--zenoh-listen", required=True, help="endpoint to listen on, e.g. tcp/127.0.0.1:7447")
-    pb.add_argument("--instance", type=int, default=0, help="vehicle instance N: key vtol/{N+1}/camera/down/image")
+    pb.add_argument(
+        "--instance", type=int, default=0, help="vehicle instance N: key vtol/{N+1}/camera/down/image"
+    )
     pb.add_argument("--frames", type=int, default=100)
     pb.add_argument("--rate-hz", type=float, default=None, help="default: the camera's rate")
     pb.add_argument("--pose", type=float, nargs=6, default=(5.0, -3.0, -40.0, 0.0, 0.0, 0.0))
@@ -80,8 +96,10 @@ def snapshot(args) -> int:
     if not cv2.imwrite(str(args.out), img):
         print(f"could not write {args.out}", file=sys.stderr)
         return 1
-    print(f"{args.out}: {args.condition}, pad box {frame.pad_box_px}, exposure {frame.exposure_s * 1e3:.2f} ms, "
-          f"gain {frame.gain:.1f}")
+    print(
+        f"{args.out}: {args.condition}, pad box {frame.pad_box_px}, exposure {frame.exposure_s * 1e3:.2f} ms, "
+        f"gain {frame.gain:.1f}"
+    )
     return 0
 
 
@@ -96,8 +114,16 @@ def grid_image(cam: Camera, scale: float) -> np.ndarray:
             off = GRID_OFFSET_FRACTION * alt
             img = cam.render([off, -0.6 * off, -alt], q, [0.0, 0.0, 0.0], [0.0, 0.0, 0.0], 1.0).image_bgr
             img = cv2.resize(img, None, fx=scale, fy=scale, interpolation=cv2.INTER_AREA)
-            cv2.putText(img, f"{cond.value} {alt:.0f} m", (6, 18), cv2.FONT_HERSHEY_SIMPLEX, 0.5, (255, 255, 255), 1,
-                        cv2.LINE_AA)
+            cv2.putText(
+                img,
+                f"{cond.value} {alt:.0f} m",
+                (6, 18),
+                cv2.FONT_HERSHEY_SIMPLEX,
+                0.5,
+                (255, 255, 255),
+                1,
+                cv2.LINE_AA,
+            )
             tiles.append(img)
         rows.append(np.hstack(tiles))
     return np.vstack(rows)
@@ -119,8 +145,16 @@ def publish_cmd(args) -> int:
 
     cam = _camera(args, args.condition)
     n, e, d, roll, pitch, yaw = args.pose
-    plan = PublishPlan(key_for_instance(args.instance), args.frames, args.rate_hz or cam.rate_hz, (n, e, d),
-                       (roll, pitch, yaw), args.descent_m_s, args.wall_stamps, args.wait_subscriber_s)
+    plan = PublishPlan(
+        key_for_instance(args.instance),
+        args.frames,
+        args.rate_hz or cam.rate_hz,
+        (n, e, d),
+        (roll, pitch, yaw),
+        args.descent_m_s,
+        args.wall_stamps,
+        args.wait_subscriber_s,
+    )
     with zenoh.open(zenoh_config(listen=args.zenoh_listen)) as session:
         print("CAMERA READY", flush=True)
         sent = publish(cam, session, plan)

@@ -60,8 +60,14 @@ def _illumination(c: ConditionConfig) -> Illumination:
 class Camera:
     """Renders what the belly camera sees; see ``from_config``."""
 
-    def __init__(self, cfg: CameraConfig, world: World, condition: str | Condition = Condition.DAY, seed: int = 0,
-                 conditions_dir: Path | None = None):
+    def __init__(
+        self,
+        cfg: CameraConfig,
+        world: World,
+        condition: str | Condition = Condition.DAY,
+        seed: int = 0,
+        conditions_dir: Path | None = None,
+    ):
         self.cfg = cfg
         self.world = world
         self.pinhole = Pinhole.from_fov(cfg.width_px, cfg.height_px, cfg.fov_h_deg)
@@ -74,9 +80,15 @@ class Camera:
         self.set_condition(condition, seed)
 
     @classmethod
-    def from_config(cls, camera_cfg_path: str | Path | None = None, world_cfg_path: str | Path | None = None,
-                    condition: str | Condition = Condition.DAY, seed: int = 0,
-                    camera_overrides: dict | None = None, world_overrides: dict | None = None) -> Camera:
+    def from_config(
+        cls,
+        camera_cfg_path: str | Path | None = None,
+        world_cfg_path: str | Path | None = None,
+        condition: str | Condition = Condition.DAY,
+        seed: int = 0,
+        camera_overrides: dict | None = None,
+        world_overrides: dict | None = None,
+    ) -> Camera:
         """Camera from ``configs/camera.yaml`` and the world from ``configs/world.yaml`` (cached per process)."""
         cfg = load_camera_config(camera_cfg_path, camera_overrides)
         world = get_world(load_world_config(world_cfg_path, world_overrides))
@@ -111,8 +123,9 @@ class Camera:
         log.info("camera condition %s, seed %d", name, seed)
 
     def pose(self, pos_ned_m, quat_wxyz) -> CameraPose:
-        return CameraPose.of_vehicle(_vec(pos_ned_m, 3, "pos_ned_m"), rot_ned_from_body(quat_wxyz),
-                                     self.cfg.mount_body_m)
+        return CameraPose.of_vehicle(
+            _vec(pos_ned_m, 3, "pos_ned_m"), rot_ned_from_body(quat_wxyz), self.cfg.mount_body_m
+        )
 
     def pad_box(self, pos_ned_m, quat_wxyz) -> tuple[float, float, float, float] | None:
         """The true box of the touchdown square in the image at this pose (None when out of view)."""
@@ -135,8 +148,11 @@ class Camera:
         cos_down = pose.down_cosines(self._fog_rays)
         self._fog(st, pose, img, cos_down, k)
         self._lamps(st, pose, img, k)
-        img = fx.motion_blur(img, self._blur_shift(pose, r_nb, pos, vel_ned_m_s, omega_body_rad_s, exp.time_s),
-                             self.cfg.sensor.max_blur_px)
+        img = fx.motion_blur(
+            img,
+            self._blur_shift(pose, r_nb, pos, vel_ned_m_s, omega_body_rad_s, exp.time_s),
+            self.cfg.sensor.max_blur_px,
+        )
         self._rain(st, img, rng, float(t_s))
         img *= self._vignette
         c = st.cfg
@@ -144,7 +160,9 @@ class Camera:
             fx.bloom(img, c.bloom_threshold, c.bloom_strength, c.bloom_sigma_px * self.cfg.width_px / 448.0)
         b = st.banks.noise[rng.integers(fx.BANK_SIZE)]
         oy, ox = rng.integers(0, 2 * fx.BANK_MARGIN_PX + 1, size=2)
-        fx.sensor_noise(img, exp, self.cfg.sensor, b[oy:oy + self.cfg.height_px, ox:ox + self.cfg.width_px])
+        fx.sensor_noise(
+            img, exp, self.cfg.sensor, b[oy : oy + self.cfg.height_px, ox : ox + self.cfg.width_px]
+        )
         box = polygon_box(self.pinhole, pose, self.world.pad_corners_ned_m)
         p = self.pinhole
         return RenderedFrame(fx.to_uint8(img), box, p.fx, p.fy, p.cx, p.cy, exp.time_s, exp.gain)
@@ -159,8 +177,12 @@ class Camera:
         corners = self._ground_corners(pose)
         while k < n - 1:
             b = self.world.levels[k].frame.bounds_ne_m
-            if corners is not None and (corners[:, 0].min() >= b[0] and corners[:, 0].max() <= b[2]
-                                        and corners[:, 1].min() >= b[1] and corners[:, 1].max() <= b[3]):
+            if corners is not None and (
+                corners[:, 0].min() >= b[0]
+                and corners[:, 0].max() <= b[2]
+                and corners[:, 1].min() >= b[1]
+                and corners[:, 1].max() <= b[3]
+            ):
                 break
             k += 1
         return k
@@ -168,7 +190,9 @@ class Camera:
     def _ground_corners(self, pose: CameraPose) -> np.ndarray | None:
         """Ground points (4, 2) of the image corners, or None when a corner looks above the horizon."""
         p = self.pinhole
-        uv = np.array([[0, 0], [p.width_px, 0], [p.width_px, p.height_px], [0, p.height_px]], dtype=np.float64)
+        uv = np.array(
+            [[0, 0], [p.width_px, 0], [p.width_px, p.height_px], [0, p.height_px]], dtype=np.float64
+        )
         rays = np.column_stack([(uv[:, 0] - p.cx) / p.fx, (uv[:, 1] - p.cy) / p.fy, np.ones(4)])
         ned = rays @ pose.r_cam_ned  # rows: each ray in NED
         if np.any(ned[:, 2] <= 1e-3):
@@ -180,10 +204,17 @@ class Camera:
         k = self._level_for(pose)
         m = warp_matrix(self.pinhole, pose, self.world.levels[k].frame.ground_from_px())
         size = (self.cfg.width_px, self.cfg.height_px)
-        return cv2.warpPerspective(st.lit.levels[k], np.linalg.inv(m), size,
-                                   flags=cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP, borderMode=cv2.BORDER_REFLECT)
+        return cv2.warpPerspective(
+            st.lit.levels[k],
+            np.linalg.inv(m),
+            size,
+            flags=cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP,
+            borderMode=cv2.BORDER_REFLECT,
+        )
 
-    def _fog(self, st: _ConditionState, pose: CameraPose, img: np.ndarray, cos_down: np.ndarray, k: float) -> None:
+    def _fog(
+        self, st: _ConditionState, pose: CameraPose, img: np.ndarray, cos_down: np.ndarray, k: float
+    ) -> None:
         """Extinction with distance (Koschmieder: beta = 3.912 / visibility) toward the airlight; sky above."""
         wx, li = st.cfg.weather, st.cfg.lighting
         beta = 3.912 / wx.visibility_m
@@ -213,14 +244,21 @@ class Camera:
             return
         beta = 3.912 / st.cfg.weather.visibility_m
         d = d[vis]
-        amp = lights.glare[vis] * np.float32(lamps * k) * np.exp(-beta * d) / np.maximum(d, _MIN_LIGHT_DIST_M) ** 2
+        amp = (
+            lights.glare[vis]
+            * np.float32(lamps * k)
+            * np.exp(-beta * d)
+            / np.maximum(d, _MIN_LIGHT_DIST_M) ** 2
+        )
         fx.splat_lights(img, uv[vis], (amp[:, None] * lights.color[vis]).astype(np.float32))
 
     def _blur_shift(self, pose: CameraPose, r_nb, pos, vel, omega, exposure_s: float) -> np.ndarray:
         """Image motion (px) of the centre's ground point during the exposure."""
         v = _vec(vel, 3, "vel_ned_m_s")
         w = _vec(omega, 3, "omega_body_rad_s")
-        earlier = CameraPose.of_vehicle(pos - v * exposure_s, r_nb @ rodrigues(w, -exposure_s), self.cfg.mount_body_m)
+        earlier = CameraPose.of_vehicle(
+            pos - v * exposure_s, r_nb @ rodrigues(w, -exposure_s), self.cfg.mount_body_m
+        )
         cos_c = max(float(pose.r_cam_ned[2, 2]), 0.05)
         ground = pose.center_ned_m + pose.r_cam_ned[2] * (pose.height_m / cos_c)
         uv_now, _ = pose.project(self.pinhole, ground[None])
@@ -234,7 +272,7 @@ class Camera:
         if b.streaks is not None:
             layer = b.streaks[rng.integers(fx.BANK_SIZE)]
             oy, ox = rng.integers(0, 2 * fx.BANK_MARGIN_PX + 1, size=2)
-            crop = layer[oy:oy + h, ox:ox + w]
+            crop = layer[oy : oy + h, ox : ox + w]
             level = wx.streak_brightness * (float(img[::8, ::8].mean()) + 0.03)
             cv2.scaleAdd(crop, level, img, dst=img)
         if b.drops is not None:
@@ -249,8 +287,17 @@ class Camera:
             ok, buf = cv2.imencode(".png", img, [cv2.IMWRITE_PNG_COMPRESSION, 1])
         if not ok:
             raise RuntimeError("camera: image encoding failed")
-        hdr = CameraHeader(seq=int(seq), stamp_us=int(stamp_us), width=img.shape[1], height=img.shape[0],
-                           encoding=self.cfg.encoding, fx=frame.fx, fy=frame.fy, cx=frame.cx, cy=frame.cy)
+        hdr = CameraHeader(
+            seq=int(seq),
+            stamp_us=int(stamp_us),
+            width=img.shape[1],
+            height=img.shape[0],
+            encoding=self.cfg.encoding,
+            fx=frame.fx,
+            fy=frame.fy,
+            cx=frame.cx,
+            cy=frame.cy,
+        )
         return buf.tobytes(), hdr
 
 

@@ -30,8 +30,10 @@ def _free_port() -> int:
 
 def _run(cmds: list[list[str]], timeout_s: float) -> list[subprocess.CompletedProcess]:
     env = {**os.environ, "OMP_NUM_THREADS": "1"}
-    procs = [subprocess.Popen(c, cwd=REPO, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
-             for c in cmds]
+    procs = [
+        subprocess.Popen(c, cwd=REPO, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+        for c in cmds
+    ]
     out = []
     try:
         for p in procs:
@@ -50,11 +52,42 @@ def test_record_receives_frames_at_the_camera_rate(tmp_path):
     world.write_text("surroundings: false\ntexture: {base_texel_m: 0.05, level_size_px: 1024, levels: 4}\n")
     port = _free_port()
     out = tmp_path / "rec"
-    pub = [sys.executable, "-m", "sitl.camera", "publish", "--zenoh-listen", f"tcp/127.0.0.1:{port}",
-           "--instance", "3", "--world-config", str(world), "--frames", "40", "--rate-hz", str(RATE_HZ),
-           "--condition", "night", "--descent-m-s", "2.0"]
-    rec = [sys.executable, "-m", "groundstation", "record", "--instance", "3", "--zenoh-connect",
-           f"tcp/127.0.0.1:{port}", "--out", str(out), "--count", "25", "--duration-s", "60"]
+    pub = [
+        sys.executable,
+        "-m",
+        "sitl.camera",
+        "publish",
+        "--zenoh-listen",
+        f"tcp/127.0.0.1:{port}",
+        "--instance",
+        "3",
+        "--world-config",
+        str(world),
+        "--frames",
+        "40",
+        "--rate-hz",
+        str(RATE_HZ),
+        "--condition",
+        "night",
+        "--descent-m-s",
+        "2.0",
+    ]
+    rec = [
+        sys.executable,
+        "-m",
+        "groundstation",
+        "record",
+        "--instance",
+        "3",
+        "--zenoh-connect",
+        f"tcp/127.0.0.1:{port}",
+        "--out",
+        str(out),
+        "--count",
+        "25",
+        "--duration-s",
+        "60",
+    ]
     pub_res, rec_res = _run([pub, rec], timeout_s=90)
     assert rec_res.returncode == 0, rec_res.stdout
     assert pub_res.returncode == 0, pub_res.stdout

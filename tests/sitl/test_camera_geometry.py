@@ -26,8 +26,14 @@ TLOF_M = 20.0
 def cam(tmp_path_factory) -> Camera:
     d = tmp_path_factory.mktemp("conditions")
     (d / "clean.yaml").write_text(CLEAN)
-    cfg = load_camera_config(overrides={"mount_body_m": [0.0, 0.0, 0.0], "sensor.read_noise": 0.0,
-                                        "sensor.full_well": 1e12, "sensor.vignetting": 0.0})
+    cfg = load_camera_config(
+        overrides={
+            "mount_body_m": [0.0, 0.0, 0.0],
+            "sensor.read_noise": 0.0,
+            "sensor.full_well": 1e12,
+            "sensor.vignetting": 0.0,
+        }
+    )
     world = get_world(load_world_config(overrides={"surroundings": False}))
     return Camera(cfg, world, condition="clean", seed=0, conditions_dir=d)
 
