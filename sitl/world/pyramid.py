@@ -10,6 +10,7 @@ generator's source, so a second process loads it in a fraction of a second.
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import logging
 import os
@@ -177,12 +178,13 @@ def save_world(world: World, path: Path) -> None:
 
 def _prune(cache_dir: Path, keep: int) -> None:
     """Delete all but the ``keep`` newest cached worlds (old configs and old generator versions)."""
-    files = sorted(cache_dir.glob("*.npz"), key=lambda p: p.stat().st_mtime, reverse=True)
-    for old in files[keep:]:
-        try:
+    dated = []
+    for f in cache_dir.glob("*.npz"):
+        with contextlib.suppress(OSError):  # another process may be pruning too
+            dated.append((f.stat().st_mtime, f))
+    for _, old in sorted(dated, reverse=True)[keep:]:
+        with contextlib.suppress(OSError):
             old.unlink()
-        except OSError:
-            pass
 
 
 def load_world(cfg: WorldConfig, path: Path) -> World:
