@@ -18,7 +18,7 @@ def _args(study, workers: int) -> list[str]:
     return [
         "run", "--study", str(study), "--objective", "synthetic", "--init-points", str(INIT),
         "--iterations", str(ITER), "--workers", str(workers), "--seed", "11",
-        "--set", "synthetic.noise=binomial", "--set", "synthetic.delay_s=0.25", "--set", "stop.acq_gain_eps=0",
+        "--set", "synthetic.noise=binomial", "--set", "synthetic.delay_s=0.15", "--set", "stop.acq_gain_eps=0",
     ]  # fmt: skip
 
 
