@@ -78,6 +78,10 @@ def main(argv: list[str] | None = None) -> int:
     except (ConfigError, LaunchError) as exc:
         print(f"sitl: error: {exc}", file=sys.stderr)
         return 2
+    except Exception as exc:  # anything else at start-up: the traceback for the log, one line for people
+        log.exception("start-up failed")
+        print(f"sitl: error: start-up failed: {type(exc).__name__}: {exc}", file=sys.stderr)
+        return 1
     stop = threading.Event()
     for sig in (signal.SIGTERM, signal.SIGINT):
         signal.signal(sig, lambda *_: stop.set())

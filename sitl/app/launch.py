@@ -56,7 +56,7 @@ def build(cfg: SitlConfig, ports: InstancePorts, keys: Keys):
     except LinkError as exc:
         raise LaunchError(str(exc)) from None
     zenoh_port = cfg.zenoh.port or ports.zenoh_port
-    proc = None
+    proc = zen = camera = None
     try:
         listen = f"tcp/{cfg.zenoh.listen_host}:{zenoh_port}"
         zen = SitlZenoh(
@@ -74,14 +74,16 @@ def build(cfg: SitlConfig, ports: InstancePorts, keys: Keys):
                 raise LaunchError(f"camera: {exc}") from None
         pad = camera.pad_ned_m if camera is not None else _pad_ned(cfg)
         proc = SitlProcess(cfg, vehicle, camera, zen, pad)
-    except ZenohError as exc:
+    except BaseException as exc:
         for link in links.values():
             link.close()
-        raise LaunchError(str(exc)) from None
-    except ValueError as exc:
-        for link in links.values():
-            link.close()
-        raise LaunchError(str(exc)) from None
+        if zen is not None:
+            zen.close()  # an open Zenoh session would keep the process alive
+        if camera is not None:
+            camera.close()
+        if isinstance(exc, ZenohError | ValueError):
+            raise LaunchError(str(exc)) from None
+        raise
     home = Home(cfg.home.lat_deg, cfg.home.lon_deg, cfg.home.alt_amsl_m)
     endpoint = MavlinkEndpoint(
         proc, links, cfg.mavlink.rates_hz.model_dump(), home, ports.sysid, cfg.mavlink.mav_type
