@@ -277,7 +277,11 @@ class Runtime:
         if vel is None:
             return None
         if not sent:
-            await self.link.send_velocity(np.array(vel), self.yaw_deg)
+            try:
+                await self.link.send_velocity(np.array(vel), self.yaw_deg)
+            except MavsdkError as exc:
+                log.warning("setpoint refused by MAVSDK: %s", exc)
+                return None
         self.setpoint_seq += 1
         return self.setpoint_seq, vel
 
