@@ -47,5 +47,10 @@ processes:
   restart_companion_each_trial: true   # no companion state carries between trials (determinism)
   stop_timeout_s: 5.0
   companion_stop_grace_s: 1.0
+  lockstep_sitl_overrides:  # lockstep only: merged into the SITL config (a derived YAML under out/configs/)
+    clock.ack_timeout_s: 10.0
+  lockstep_companion_overrides:  # lockstep waits for the companion: wall-clock camera/pose timeouts only add noise
+    camera.stale_after_s: 5.0
+    link.pose_wait_s: 2.0
   extra_sitl_args: []
   extra_companion_args: []

@@ -96,6 +96,15 @@ class ProcessConfig(FrozenConfig):
     companion_stop_grace_s: float = Field(
         1.0, gt=0.0, le=60.0, description="companion: SIGTERM grace before SIGKILL, s (it is restarted per trial)"
     )
+    lockstep_sitl_overrides: dict[str, Any] = Field(
+        default_factory=lambda: {"clock.ack_timeout_s": 10.0},
+        description="dotted fields merged into the SITL config for campaigns (a derived YAML under out/)",
+    )
+    lockstep_companion_overrides: dict[str, Any] = Field(
+        default_factory=lambda: {"camera.stale_after_s": 5.0, "link.pose_wait_s": 2.0},
+        description="dotted fields merged into the companion config for campaigns: in lockstep the sim "
+        "waits for the companion, so the wall-clock timeouts meant for a real camera only add noise",
+    )
     extra_sitl_args: tuple[str, ...] = Field((), description="extra command-line arguments for the SITL")
     extra_companion_args: tuple[str, ...] = Field((), description="extra command-line arguments for the companion")
 

@@ -13,16 +13,40 @@ import socket
 import sys
 import time
 from pathlib import Path
+from typing import Any
 
-from groundstation.campaign.config import CampaignConfig
+import yaml
+
+from groundstation.campaign.config import REPO_ROOT, CampaignConfig
 from groundstation.campaign.link import VehicleLink
 from groundstation.procs import Child, ChildError, free_port, free_ports
 from groundstation.tlog import GcsLink
-from msgs import Keys, instance_ports
+from msgs import ClockMode, Keys, instance_ports
+from msgs.config import ConfigError, read_yaml
 
 log = logging.getLogger(__name__)
 
 SITL_READY_LINE = "SITL READY"
+
+
+def derived_config(base: str | None, default: Path, overrides: dict[str, Any], out: Path) -> str | None:
+    """Write ``base`` (or ``default``) with dotted ``overrides`` merged in to ``out``; its path, or
+    ``base`` unchanged when there is nothing to override. The child validates the result."""
+    if not overrides:
+        return base
+    src = Path(base) if base else default
+    data = read_yaml(src) if src.is_file() else {}
+    for dotted, value in overrides.items():
+        node = data
+        *parents, leaf = dotted.split(".")
+        for key in parents:
+            node = node.setdefault(key, {})
+            if not isinstance(node, dict):
+                raise ConfigError(f"{src}: cannot override {dotted!r}: {key!r} is not a section")
+        node[leaf] = value
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(f"# derived from {src} by the ground station: {overrides}\n" + yaml.safe_dump(data))
+    return str(out)
 
 
 class Pair:
@@ -70,8 +94,12 @@ class Pair:
             "--zenoh-port", str(self.zenoh_port), "--condition", cfg.condition, "--seed", str(cfg.seed),
             "--start-ned", repr(n), repr(e), repr(d), "--yaw-deg", repr(cfg.start.yaw_deg),
         ]
-        if pc.sitl_config:
-            argv += ["--config", pc.sitl_config]
+        sitl_cfg = derived_config(
+            pc.sitl_config, REPO_ROOT / "configs" / "sitl.yaml", self._lockstep(pc.lockstep_sitl_overrides),
+            self.out_dir / "configs" / f"worker{self.worker}_sitl.yaml",
+        )
+        if sitl_cfg:
+            argv += ["--config", sitl_cfg]
         if pc.no_camera:
             argv.append("--no-camera")
         argv += list(pc.extra_sitl_args)
@@ -103,10 +131,17 @@ class Pair:
             "--mavlink", f"udpin://127.0.0.1:{self.offboard_port}",
             "--zenoh-connect", f"tcp/127.0.0.1:{self.zenoh_port}", "--model", self.model,
         ]
-        if pc.companion_config:
-            argv += ["--config", pc.companion_config]
+        comp_cfg = derived_config(
+            pc.companion_config, REPO_ROOT / "configs" / "companion.yaml", self._lockstep(pc.lockstep_companion_overrides),
+            self.out_dir / "configs" / f"worker{self.worker}_companion.yaml",
+        )
+        if comp_cfg:
+            argv += ["--config", comp_cfg]
         argv += list(pc.extra_companion_args)
         self.companion = Child(f"companion{self.worker}", argv, self._log_path("companion"))
+
+    def _lockstep(self, overrides: dict[str, Any]) -> dict[str, Any]:
+        return overrides if self.cfg.clock is ClockMode.LOCKSTEP else {}
 
     def companion_up(self) -> bool:
         """The companion publishes status (it has imported its modules and opened its links)."""

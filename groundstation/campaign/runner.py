@@ -64,6 +64,30 @@ def _failed_start(start: TrialStart, worker: int, reason: str, wall_s: float) ->
     )
 
 
+def _recover(pair: Pair, cfg: CampaignConfig, res: TrialResult) -> bool:
+    """After a failed trial: restart what failed. True when the whole pair must be started again.
+
+    A companion that died while the SITL lives is simply replaced (with a companion per trial the
+    next trial starts a fresh one anyway); a dead SITL, a hang or a refusal restarts the pair.
+    """
+    sitl_alive = pair.sitl is not None and pair.sitl.alive()
+    companion_only = res.outcome == Outcome.CHILD_EXITED.value and sitl_alive
+    log.warning("trial %d failed (%s): %s; restarting %s of worker %d", res.index, res.outcome, res.reason,
+                "the companion" if companion_only else "the pair", pair.worker)
+    if companion_only:
+        pair.stop_companion()
+        if not cfg.processes.restart_companion_each_trial:
+            try:
+                pair.start_companion()
+            except ChildError as exc:
+                log.warning("companion restart failed: %s; restarting the pair", exc)
+                pair.stop()
+                return True
+        return False
+    pair.stop()
+    return True
+
+
 def _worker(
     st: CampaignState, pair: Pair, todo: queue.Queue[TrialStart], done: queue.Queue[TrialResult | None]
 ) -> None:
@@ -89,9 +113,7 @@ def _worker(
             if st.stop.is_set():
                 break  # the children were killed under this trial: it is unfinished, not failed
             if Outcome(res.outcome) in RESTART_OUTCOMES:
-                log.warning("trial %d failed (%s): %s; restarting pair %d", start.index, res.outcome, res.reason, pair.worker)
-                pair.stop()
-                needs_start = True
+                needs_start = _recover(pair, st.cfg, res)
             done.put(res)
         if pair.worker == 0 and st.cfg.probe.enabled and not st.stop.is_set():
             if needs_start:
