@@ -182,7 +182,13 @@ def main(argv: list[str] | None = None) -> int:
     )
     ok = all(results["render"][f"448x448/{c}"]["fps_cpu"] >= t for c, t in TARGETS_FPS.items())
     results["targets_met"] = ok
-    print("targets (448x448, cpu time):", "met" if ok else "NOT met", TARGETS_FPS)
+    results["load_average_1min"] = os.getloadavg()[0]  # the wall rates are only meaningful on an idle machine
+    print(
+        "targets (448x448, cpu time):",
+        "met" if ok else "NOT met",
+        TARGETS_FPS,
+        f"(load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores)",
+    )
     if args.json:
         args.json.parent.mkdir(parents=True, exist_ok=True)
         args.json.write_text(json.dumps(results, indent=2))

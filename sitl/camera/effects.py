@@ -19,7 +19,7 @@ from sitl.camera.config import ConditionConfig, SensorConfig
 
 BANK_SIZE = 4
 BANK_MARGIN_PX = 24  # banks are larger than the image so that each frame can use a shifted crop
-FOG_EPS = 0.004  # skip fog when the farthest visible ground loses less than this fraction
+FOG_EPS = 0.03  # skip fog when the farthest visible ground loses less than this fraction (haze)
 
 
 @dataclass(frozen=True)
