@@ -12,6 +12,7 @@
 from __future__ import annotations
 
 import contextlib
+import logging
 import math
 import os
 import signal
@@ -41,6 +42,7 @@ from msgs import (
 from msgs.companion import CompanionOp
 
 pytestmark = pytest.mark.e2e
+log = logging.getLogger(__name__)
 
 ROOT = Path(__file__).resolve().parents[2]
 MODEL = Path(os.environ.get("COMPANION_E2E_MODEL", ROOT / "models" / "helipad.pt"))
@@ -198,6 +200,12 @@ def test_lockstep_auto_landing_from_8m_off_30m_up(stack):
     stack.start_companion("--auto-land")
     stack.wait_until("touchdown and disarm", lambda t, s: t.landed and not t.armed, 420.0)
     t = stack.truth
+    log.info(
+        "landed %.2f m from the pad, gear %.2f m above it, at t=%.1f s",
+        offset_xy(t),
+        height_of_gear(t),
+        t.t_s,
+    )
     assert offset_xy(t) <= 4.0, t
     assert abs(height_of_gear(t)) <= 1.0, t
     phases = {s.phase for s in stack.status_log}
@@ -228,6 +236,9 @@ def test_camera_loss_holds_and_resumes_then_companion_loss_fails_safe(stack):
     h0, t0 = height(stack.truth), stack.truth.t_s
     stack.wait_until("3 s of hold", lambda t, s: t.t_s >= t0 + 3.0, 30.0)
     t = stack.truth
+    log.info(
+        "camera off: height change %.2f m over 3 s of hold, vz %.2f m/s", height(t) - h0, t.vel_ned_m_s[2]
+    )
     assert stack.status.phase is CompanionPhase.FAILSAFE_HOLD and stack.status.reason == "camera stale"
     assert abs(height(t) - h0) < 0.5 and abs(t.vel_ned_m_s[2]) < 0.3, t
 
@@ -242,6 +253,13 @@ def test_camera_loss_holds_and_resumes_then_companion_loss_fails_safe(stack):
     stack.wait_until("10 s of failsafe hold", lambda t, s: t.t_s >= t_kill + 12.5, 60.0)
     t = stack.truth
     drift = float(np.linalg.norm(np.array(t.pos_ned_m) - p0))
+    log.info(
+        "companion killed at h=%.1f m: mode %s, drift %.2f m over 10 s, height %.1f m",
+        h_kill,
+        t.mode,
+        drift,
+        height(t),
+    )
     assert t.mode != "offboard" and not t.landed and t.armed, t
     assert drift < 2.0, (drift, t)
     assert height(t) > h_kill - 4.0, (h_kill, t)  # no fall: only the braking after the 1 s loss timeout
