@@ -108,3 +108,16 @@ def test_encode_gives_a_decodable_jpeg_and_a_valid_header(cam):
     img = cv2.imdecode(np.frombuffer(payload, np.uint8), cv2.IMREAD_COLOR)
     assert img.shape == (448, 448, 3)
     assert float(np.abs(img.astype(np.float32) - frame.image_bgr).mean()) < 4.0
+
+
+def test_rendering_from_worker_threads_matches_sequential(cam):
+    """The SITL renders in a worker thread: concurrent renders give the frames a single thread gives."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    cam.set_condition("night", 5)
+    times = [0.1 * i for i in range(6)]
+    sequential = [cam.render(POSE[0], POSE[1], *STILL, t).image_bgr for t in times]
+    with ThreadPoolExecutor(max_workers=3) as pool:
+        threaded = list(pool.map(lambda t: cam.render(POSE[0], POSE[1], *STILL, t).image_bgr, times))
+    assert all(np.array_equal(a, b) for a, b in zip(sequential, threaded, strict=True))
+    assert not np.array_equal(sequential[0], sequential[1])  # noise follows the frame time
