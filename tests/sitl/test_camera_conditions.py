@@ -121,3 +121,22 @@ def test_rendering_from_worker_threads_matches_sequential(cam):
         threaded = list(pool.map(lambda t: cam.render(POSE[0], POSE[1], *STILL, t).image_bgr, times))
     assert all(np.array_equal(a, b) for a, b in zip(sequential, threaded, strict=True))
     assert not np.array_equal(sequential[0], sequential[1])  # noise follows the frame time
+
+
+def test_night_lamps_bloom(cam, tmp_path):
+    """Lamps saturate the sensor at night and their glare spreads over many pixels (off: only a few)."""
+    import yaml
+
+    from sitl.camera.config import CONDITIONS_DIR
+
+    night = yaml.safe_load((CONDITIONS_DIR / "night.yaml").read_text())
+    (tmp_path / "night.yaml").write_text(yaml.safe_dump(night))
+    (tmp_path / "night_no_glare.yaml").write_text(yaml.safe_dump({**night, "bloom_strength": 0.0}))
+    other = Camera(cam.cfg, cam.world, "night", 0, conditions_dir=tmp_path)
+    pose = ([3.0, -2.0, -20.0], quat_from_euler(0.0, 0.0, 0.2))
+    bright = lambda f: int((f.image_bgr.max(axis=2) > 200).sum())  # noqa: E731
+    with_glare = bright(other.render(pose[0], pose[1], *STILL, 1.0))
+    other.set_condition("night_no_glare", 0)
+    without = bright(other.render(pose[0], pose[1], *STILL, 1.0))
+    n_lights = cam.world.cfg.pad.perimeter_lights
+    assert with_glare > 3 * max(without, 1) and with_glare > 10 * n_lights, (with_glare, without)
