@@ -203,7 +203,7 @@ class Runtime:
             frame = await self.source.next_frame(self.cfg.camera.stale_after_s)
             t_start = time.monotonic()
             perception = await self._perceive(frame)
-            view = self.link.telemetry.view()
+            view = self.link.telemetry.view(self.cfg.link.camera_above_range_zero_m)
             decision = self.mission.step(view, perception, self._dt_s(frame, t_start))
             sent = await self._execute(decision, view)
             if frame is not None and isinstance(self.source, ZenohCameraSource):

@@ -29,6 +29,9 @@ class LinkConfig(FrozenConfig):
         30.0, gt=0, le=600, description="log a warning each time this passes without an autopilot [s]"
     )
     telemetry_rate_hz: float = Field(50.0, gt=0, le=200, description="requested attitude/position rate [Hz]")
+    camera_above_range_zero_m: float = Field(
+        1.2, ge=0, le=20, description="camera height above the rangefinder's zero (SITL: gear bottom) [m]"
+    )
     pose_wait_s: float = Field(0.25, ge=0, le=2, description="max wait for telemetry at a frame's stamp [s]")
 
 

@@ -45,8 +45,9 @@ class Telemetry:
     flight_mode: FlightMode = FlightMode.UNKNOWN
     healthy: bool = False
 
-    def view(self) -> VehicleView:
-        height = self.range_m
+    def view(self, camera_above_range_zero_m: float = 0.0) -> VehicleView:
+        """``height_m`` is the camera's height: the rangefinder plus its offset, else relative altitude."""
+        height = None if self.range_m is None else self.range_m + camera_above_range_zero_m
         if height is None and self.pos_ned_m is not None:
             height = -float(self.pos_ned_m[2])  # relative altitude: pad assumed at home altitude
         return VehicleView(

@@ -6,6 +6,7 @@ link:
   zenoh_connect: ""        # "" -> tcp/127.0.0.1:{7447+N}
   connect_timeout_s: 60.0
   telemetry_rate_hz: 50.0
+  camera_above_range_zero_m: 1.2   # the SITL rangefinder reads the gear height
   pose_wait_s: 0.25
 camera:
   source: zenoh            # or opencv:0 / opencv:/dev/video0 / opencv:rtsp://...
