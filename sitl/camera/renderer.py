@@ -141,12 +141,16 @@ class Camera:
         rng = np.random.default_rng([st.seed, int(round(max(float(t_s), 0.0) * 1e6))])
         img8 = self._warp(st, pose)
         mean_rad = float(np.mean(np.square(img8[::8, ::8], dtype=np.float32))) / (255.0**2 * st.lit.scale)
+        fog = self._fog_plan(st, pose)
+        if fog is not None:  # meter what the sensor sees: the ground through the fog, plus the airlight
+            t_mean = float(fog[0].mean())
+            mean_rad = mean_rad * t_mean + float(np.mean(fog[1])) * (1.0 - t_mean)
         exp = fx.auto_exposure(mean_rad, self.cfg.sensor)
         k = exp.factor(self.cfg.sensor)
         img = img8.astype(np.float32)
         cv2.multiply(img, img, dst=img, scale=k / (255.0**2 * st.lit.scale))
-        cos_down = pose.down_cosines(self._fog_rays)
-        self._fog(st, pose, img, cos_down, k)
+        if fog is not None:
+            fx.apply_fog(img, fog[0], fog[1] * np.float32(k), st.cfg.weather.veil)
         self._lamps(st, pose, img, k)
         img = fx.motion_blur(
             img,
@@ -212,24 +216,24 @@ class Camera:
             borderMode=cv2.BORDER_REFLECT,
         )
 
-    def _fog(
-        self, st: _ConditionState, pose: CameraPose, img: np.ndarray, cos_down: np.ndarray, k: float
-    ) -> None:
-        """Extinction with distance (Koschmieder: beta = 3.912 / visibility) toward the airlight; sky above."""
+    def _fog_plan(self, st: _ConditionState, pose: CameraPose) -> tuple[np.ndarray, np.ndarray] | None:
+        """Transmittance on the coarse ray grid (Koschmieder: beta = 3.912 / visibility, 0 for the sky) and the
+        airlight radiance (BGR); None when fog, sky and veil are all negligible."""
         wx, li = st.cfg.weather, st.cfg.lighting
+        cos_down = pose.down_cosines(self._fog_rays)
         beta = 3.912 / wx.visibility_m
         sky_visible = float(cos_down.min()) <= 1e-3
         far = pose.height_m / max(float(cos_down.min()), 1e-3)
         if not sky_visible and beta * far < fx.FOG_EPS and wx.veil <= 0.0:
-            return
+            return None
         air_rad = wx.fog_brightness * (li.sky + 0.3 * li.sun + 0.0003 * li.lamps)
-        airlight = np.asarray(wx.fog_bgr, np.float32) * np.float32(air_rad * k)
+        airlight = np.asarray(wx.fog_bgr, np.float32) * np.float32(air_rad)
         trans = np.ones(cos_down.shape, np.float32)
         if sky_visible or beta * far >= fx.FOG_EPS:
             with np.errstate(divide="ignore"):
                 dist = np.where(cos_down > 1e-3, pose.height_m / np.maximum(cos_down, 1e-3), np.inf)
             trans = np.exp(-beta * dist).astype(np.float32)
-        fx.apply_fog(img, trans, airlight, wx.veil)
+        return trans, airlight
 
     def _lamps(self, st: _ConditionState, pose: CameraPose, img: np.ndarray, k: float) -> None:
         """Direct glare of the lamps in view: intensity / distance^2, dimmed by fog, added at their pixel."""
