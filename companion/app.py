@@ -26,7 +26,7 @@ from companion.camera import DecodedFrame, OpenCvCameraSource, ZenohCameraSource
 from companion.config import CompanionConfig
 from companion.control.geometry import yaw_of
 from companion.link import AutopilotLink
-from companion.mission import Action, Decision, Mission, Perception, VehicleView
+from companion.mission import IDLE_TICK_PHASES, Action, Decision, Mission, Perception, VehicleView
 from companion.tracking import Sort, TargetSelector, Track
 from companion.zenoh_io import open_session
 from msgs import (
@@ -118,6 +118,7 @@ class Runtime:
         self.status = CompanionStatus(stamp_us=0, phase=self.mission.phase)
         self._last_stamp_us: int | None = None
         self._last_tick = time.monotonic()
+        self._last_frame_t = time.monotonic()
 
     async def run(self) -> None:
         loop = asyncio.get_running_loop()
@@ -199,9 +200,19 @@ class Runtime:
     # --- the frame loop ------------------------------------------------------------------------------
 
     async def _frame_loop(self) -> None:
+        """One mission step per frame; between frames, idle ticks at the status rate step only the
+        phases that send no setpoint (so in lockstep every setpoint belongs to a frame), and a camera
+        silent for ``stale_after_s`` steps the mission as stale (failsafe hold) at every tick."""
+        tick_s = 1.0 / self.cfg.status.rate_hz
+        self._last_frame_t = time.monotonic()
         while True:
-            frame = await self.source.next_frame(self.cfg.camera.stale_after_s)
+            frame = await self.source.next_frame(tick_s)
             t_start = time.monotonic()
+            stale = t_start - self._last_frame_t >= self.cfg.camera.stale_after_s
+            if frame is not None:
+                self._last_frame_t = t_start
+            elif not stale and self.mission.phase not in IDLE_TICK_PHASES:
+                continue  # between frames: the last setpoint keeps streaming (MAVSDK re-sends it)
             perception = await self._perceive(frame)
             view = self.link.telemetry.view(self.cfg.link.camera_above_range_zero_m)
             decision = self.mission.step(view, perception, self._dt_s(frame, t_start))
@@ -221,7 +232,8 @@ class Runtime:
 
     async def _perceive(self, frame: DecodedFrame | None) -> Perception:
         if frame is None:
-            return Perception(frame=False, camera_stale=True)
+            stale = time.monotonic() - self._last_frame_t >= self.cfg.camera.stale_after_s
+            return Perception(frame=False, camera_stale=stale)
         at_stamp = self.link.telemetry.connected and self.source.stamps_on_autopilot_clock
         t0 = time.monotonic()
         if at_stamp and not await self.link.pose_at(frame.stamp_us, self.cfg.link.pose_wait_s):

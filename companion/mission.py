@@ -35,6 +35,8 @@ from msgs import CompanionPhase as Phase
 log = logging.getLogger(__name__)
 
 OFFBOARD_PHASES = frozenset({Phase.ACQUIRE, Phase.TRACK, Phase.FINAL, Phase.FAILSAFE_HOLD})
+# Phases that may be stepped between camera frames: they never send a setpoint.
+IDLE_TICK_PHASES = frozenset({Phase.WAIT_LINK, Phase.WAIT_HEALTH, Phase.TAKEOFF, Phase.LAND, Phase.DONE})
 
 
 class Action(Enum):
