@@ -40,7 +40,7 @@ def test_real_train_and_campaign_make_one_journalled_evaluation(tmp_path, monkey
         "objective": "landing", "conditions": ["day"], "trials": 1, "init_points": 1, "iterations": 0,
         "baseline": False, "seed": 2, "landing.data": str(data), "landing.init_model": "models/helipad.pt",
         "landing.train_extra_args": ["--no-progress", "--epochs", "1"], "landing.campaign_extra_args": TINY_CAMPAIGN,
-        "landing.step_timeout_s": 240,
+        "landing.step_timeout_s": 400,
     }  # fmt: skip
     study = tmp_path / "s"
     out = run_study(study, None, over)

@@ -34,7 +34,7 @@ def _evals_by_index(study) -> list[tuple[int, dict, float]]:
     return sorted((r["index"], r["params"], r["objective"]) for r in recs)
 
 
-@pytest.mark.parametrize("workers", [1, 2])
+@pytest.mark.parametrize("workers", [2])  # batches of 2; workers=1 resume: test_bo_journal
 def test_sigkill_then_resume_equals_uninterrupted_run(tmp_path, workers):
     procs = []
     try:
