@@ -11,7 +11,7 @@ from mavsdk.asyncio.plugins.action import ActionAsync
 from mavsdk.asyncio.plugins.offboard import OffboardAsync, VelocityBodyYawspeed, VelocityNedYaw
 from mavsdk.asyncio.plugins.telemetry import TelemetryAsync
 
-from sitl.app.harness import SitlProcessHandle
+from sitl.app.harness import SimLink, SitlProcessHandle
 
 pytestmark = pytest.mark.e2e
 
@@ -32,7 +32,7 @@ async def _wait_for(agen, pred, timeout_s):
     return await asyncio.wait_for(run(), timeout_s)
 
 
-async def _mission(port: int) -> dict:
+async def _mission(port: int, sim: SimLink) -> dict:
     out: dict = {}
     async with Mavsdk(Configuration.create_with_component_type(ComponentType.GROUND_STATION)) as m:
         await m.add_any_connection(f"udpin://127.0.0.1:{port}")
@@ -48,13 +48,14 @@ async def _mission(port: int) -> dict:
         await off.set_velocity_ned(VelocityNedYaw(0.0, 0.0, 0.0, 0.0))
         await off.start()
         out["mode_offboard"] = (await _first(tel.subscribe_flight_mode())).name
-        start = (await _first(tel.subscribe_position_velocity_ned())).position
+        start = sim.latest()  # distances over sim time: a loaded machine may run realtime a bit slow
         await off.set_velocity_ned(VelocityNedYaw(2.0, 0.0, 0.0, 0.0))
-        await asyncio.sleep(5.0)
-        after = await _first(tel.subscribe_position_velocity_ned())
-        out["north_moved_m"] = after.position.north_m - start.north_m
-        out["east_moved_m"] = after.position.east_m - start.east_m
-        out["north_speed_m_s"] = after.velocity.north_m_s
+        while sim.latest().t_s < start.t_s + 5.0:
+            await asyncio.sleep(0.02)
+        after = sim.latest()
+        out["north_moved_m"] = after.pos_ned_m[0] - start.pos_ned_m[0]
+        out["east_moved_m"] = after.pos_ned_m[1] - start.pos_ned_m[1]
+        out["north_speed_m_s"] = after.vel_ned_m_s[0]
         await off.set_velocity_body(VelocityBodyYawspeed(0.0, 0.0, 0.0, 10.0))  # turn right at 10 deg/s
         yaw0 = (await _first(tel.subscribe_attitude_euler())).yaw_deg
         await asyncio.sleep(3.0)
@@ -71,11 +72,14 @@ async def _mission(port: int) -> dict:
 
 def test_mavsdk_takeoff_offboard_land():
     with SitlProcessHandle("--no-camera") as sitl:
+        sim = SimLink(sitl.ports.zenoh_endpoint)
         try:
-            r = asyncio.run(asyncio.wait_for(_mission(sitl.ports.offboard), 150.0))
+            r = asyncio.run(asyncio.wait_for(_mission(sitl.ports.offboard, sim), 150.0))
         except BaseException:
             print(sitl.log_tail())
             raise
+        finally:
+            sim.close()
     assert r["mode_offboard"] == "OFFBOARD"
     # 10 m ideal; the vehicle ramps its velocity demand at 2 m/s^2 (configs/vehicle.yaml) and lags
     # ~1 s more, so 7-12 m; by then it flies the commanded 2 m/s

@@ -2,8 +2,10 @@
 FrameAck, sends the telemetry for t_k before frame k, latches the acknowledged setpoint, and the same
 seed gives the same flight to the bit."""
 
+import json
 import threading
 import time
+from pathlib import Path
 
 import pytest
 
@@ -60,8 +62,13 @@ class ScriptedCompanion:
             self.done.set()
 
 
-def _fly_scripted(seed: str) -> dict:
-    with SitlProcessHandle("--clock", "lockstep", "--start-ned", "0", "0", "-30", "--seed", seed) as h:
+def _fly_scripted(seed: str, tmp: Path) -> dict:
+    # a long ack timeout: on a loaded test machine a slow client must not turn into dropped frames
+    cfg = tmp / f"sitl-{seed}.yaml"
+    cfg.write_text("clock:\n  ack_timeout_s: 20.0\n")
+    stats = tmp / f"stats-{seed}.json"
+    args = ("--config", str(cfg), "--clock", "lockstep", "--start-ned", "0", "0", "-30", "--seed", seed)
+    with SitlProcessHandle(*args, "--stats-out", str(stats)) as h:
         link = SimLink(h.ports.zenoh_endpoint)
         conn = mc.connect(h.ports.offboard)
         client = ScriptedCompanion(link, conn)
@@ -78,13 +85,15 @@ def _fly_scripted(seed: str) -> dict:
             conn.close()
             link.close()
     truth = [(t.t_s, t.pos_ned_m, t.vel_ned_m_s) for t in link.truths if t.t_s <= last_t_s]
-    return {"stamps_us": client.stamps_us, "telemetry_before_frame": client.telemetry_before_frame,
+    frames = json.loads(stats.read_text())["frames"]
+    return {"frames": frames, "stamps_us": client.stamps_us, "telemetry_before_frame": client.telemetry_before_frame,
             "final_pos": final.pos_ned_m, "mode": final.mode, "wall_s": wall_s, "truth": truth}  # fmt: skip
 
 
 @pytest.fixture(scope="module")
-def two_runs():
-    return _fly_scripted("3"), _fly_scripted("3")
+def two_runs(tmp_path_factory):
+    tmp = tmp_path_factory.mktemp("lockstep")
+    return _fly_scripted("3", tmp), _fly_scripted("3", tmp)
 
 
 def test_every_frame_is_held_for_its_ack_and_preceded_by_its_telemetry(two_runs):
@@ -92,6 +101,8 @@ def test_every_frame_is_held_for_its_ack_and_preceded_by_its_telemetry(two_runs)
     stamps = a["stamps_us"]
     assert [s2 - s1 for s1, s2 in zip(stamps, stamps[1:], strict=False)] == [100_000] * (len(stamps) - 1)
     assert all(a["telemetry_before_frame"]), a["telemetry_before_frame"]
+    # only frame 1 (published before the client subscribed) may have waited in vain
+    assert a["frames"]["lockstep_dropped"] <= 1 and a["frames"]["lockstep_acked"] >= N_FRAMES, a["frames"]
     assert a["mode"] == "offboard"
 
 
