@@ -187,6 +187,8 @@ class Runtime:
     def _apply_command(self, cmd: CompanionCommand) -> None:
         log.info("companion: command %s", cmd.op.value)
         if cmd.op is CompanionOp.LAND:
+            self.sort.reset()  # a new landing acquires afresh: no track carried over from before
+            self.selector.reset()
             self.mission.request_land()
         else:
             self.mission.request_abort()
@@ -228,7 +230,9 @@ class Runtime:
         if frame is None or not self.source.stamps_on_autopilot_clock:
             return wall_dt
         last, self._last_stamp_us = self._last_stamp_us, frame.stamp_us
-        return wall_dt if last is None or frame.stamp_us <= last else (frame.stamp_us - last) * 1e-6
+        if last is None or frame.stamp_us <= last:  # first frame (or a clock reset): nominal, not wall
+            return self.cfg.camera.nominal_period_s
+        return (frame.stamp_us - last) * 1e-6
 
     async def _perceive(self, frame: DecodedFrame | None) -> Perception:
         if frame is None:

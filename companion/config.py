@@ -39,6 +39,7 @@ class CameraConfig(FrozenConfig):
     """Camera source. ``source``: 'zenoh' or 'opencv:DEVICE_FILE_OR_URL'. Intrinsics are for OpenCV only."""
 
     source: str = Field("zenoh", description="'zenoh' or 'opencv:<device index | file | URL>'")
+    nominal_period_s: float = Field(0.1, gt=0, le=5, description="frame period assumed for the first frame [s]")
     stale_after_s: float = Field(0.5, gt=0, le=10, description="no frame for this long -> camera stale [s]")
     max_payload_bytes: int = Field(
         8 * 1024 * 1024, ge=1024, description="larger payloads are dropped [bytes]"

@@ -103,7 +103,8 @@ class Mission:
     # --- commands (from the queryable) -------------------------------------------------------------
 
     def request_land(self) -> None:
-        if self.phase not in (Phase.LAND, Phase.DONE):
+        """Start (or restart, after DONE or ABORTED) a landing; ignored while one is touching down."""
+        if self.phase is not Phase.LAND:
             self.land_requested = True
 
     def request_abort(self) -> None:
@@ -279,4 +280,8 @@ class Mission:
         return Decision(self.phase)
 
     def _on_done(self, v: VehicleView, p: Perception, dt_s: float) -> Decision:
+        if self.land_requested and v.in_air and v.armed and not v.on_ground:  # the sim was reset aloft
+            self._land_commanded = False
+            self._t_landed = math.inf
+            self._go(Phase.HOLD, v.t_s)
         return Decision(self.phase)

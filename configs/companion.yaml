@@ -10,6 +10,7 @@ link:
   pose_wait_s: 0.25
 camera:
   source: zenoh            # or opencv:0 / opencv:/dev/video0 / opencv:rtsp://...
+  nominal_period_s: 0.1     # the controller's dt for the first frame (later: stamp differences)
   stale_after_s: 0.5
   fov_deg: 90.0            # OpenCV sources only (Zenoh frames carry their intrinsics)
 detector:

@@ -174,3 +174,20 @@ def test_pad_lost_high_goes_back_to_acquire():
         m.step(view(t, pos, offboard=True), NOTHING, 0.1)
         t += 0.1
     assert m.phase is Phase.ACQUIRE
+
+
+def test_a_new_land_after_done_restarts_once_the_vehicle_is_aloft_again():
+    m = mission()
+    m.phase = Phase.LAND
+    m.request_land()  # ignored while touching down
+    m.step(view(0.0, [0, 0, -1.2], on_ground=True, armed=False, in_air=False), NOTHING, 0.1)
+    assert m.phase is Phase.DONE and not m.land_requested
+    m.request_land()
+    assert (
+        m.step(view(1.0, [0, 0, -1.2], on_ground=True, armed=False, in_air=False), NOTHING, 0.1).phase
+        is Phase.DONE
+    )
+    pos = np.array([2.0, 1.0, -20.0])  # the simulator was reset: hovering, armed
+    assert m.step(view(2.0, pos), NOTHING, 0.1).phase is Phase.HOLD
+    d = m.step(view(2.1, pos), seen(pos), 0.1)
+    assert d.phase is Phase.ACQUIRE and d.actions == (Action.START_OFFBOARD,)
