@@ -13,16 +13,21 @@ from __future__ import annotations
 
 import argparse
 import json
+import sys
 import tempfile
 import threading
 import time
 from collections import Counter
 from pathlib import Path
 
-from msgs import CameraFrame, FrameAck
-from sitl.app.config import load_sitl_config
-from sitl.app.harness import SimLink, SitlProcessHandle
-from sitl.mavlink import client as mc
+# This file is named like the package it measures: drop its own folder from the path so that
+# ``import sitl`` finds the package, not this script.
+sys.path[:] = [p for p in sys.path if Path(p or ".").resolve() != Path(__file__).resolve().parent]
+
+from msgs import CameraFrame, FrameAck  # noqa: E402
+from sitl.app.config import load_sitl_config  # noqa: E402
+from sitl.app.harness import SimLink, SitlProcessHandle  # noqa: E402
+from sitl.mavlink import client as mc  # noqa: E402
 
 
 def realtime_run(duration_s: float, camera: bool) -> dict:

@@ -25,8 +25,13 @@ class RenderSpec:
     seed: int
 
 
+RENDER_NICENESS = 5  # on a busy machine the 200 Hz physics, not the renderer, gets the CPU first
+
+
 def _serve(conn, spec: RenderSpec) -> None:
     os.environ.setdefault("OMP_NUM_THREADS", "1")
+    with contextlib.suppress(OSError):
+        os.nice(RENDER_NICENESS)
     import cv2
 
     from sitl.camera import Camera
