@@ -1,9 +1,10 @@
-"""``python -m sitl.camera snapshot|grid|publish``: look at the camera's view, make the README figure,
-or run a camera-only Zenoh server.
+"""``python -m sitl.camera snapshot|grid|publish|serve``: look at the camera's view, make the README
+figure, run a camera-only Zenoh server, or render from an external autopilot's MAVLink pose.
 
     python -m sitl.camera snapshot --condition night --pose N E D ROLL PITCH YAW --out f.png
     python -m sitl.camera grid --out docs/figures/conditions.jpg
     python -m sitl.camera publish --zenoh-listen tcp/127.0.0.1:7447 --instance 0 --frames 100
+    python -m sitl.camera serve --pose-from udpin:0.0.0.0:14550 --condition day --instance 0
 """
 
 from __future__ import annotations
@@ -75,7 +76,30 @@ def _parser() -> argparse.ArgumentParser:
     pb.add_argument("--descent-m-s", type=float, default=0.0)
     pb.add_argument("--wall-stamps", action="store_true", help="stamp_us = wall clock (latency measurement)")
     pb.add_argument("--wait-subscriber-s", type=float, default=10.0, help="wait this long for a subscriber")
+    _serve_parser(sub)
     return ap
+
+
+def _serve_parser(sub) -> None:
+    sv = sub.add_parser(
+        "serve", help="render from an external autopilot's MAVLink pose (hardware in the loop)"
+    )
+    sv.add_argument(
+        "--config", type=Path, default=None, help="server YAML (default configs/camera_serve.yaml)"
+    )
+    sv.add_argument("--pose-from", default=None, help="pymavlink URL (default udpin:0.0.0.0:14550)")
+    sv.add_argument("--condition", default=None)
+    sv.add_argument("--seed", type=int, default=None, help="noise and weather seed")
+    sv.add_argument("--instance", type=int, default=None, help="instance N: keys vtol/{N+1}, Zenoh 7447+N")
+    sv.add_argument("--world", default=None, help="world YAML (default configs/world.yaml)")
+    sv.add_argument("--camera-config", default=None, help="camera YAML (default configs/camera.yaml)")
+    sv.add_argument("--zenoh-port", type=int, default=None, help="Zenoh listen port (default 7447+N)")
+    sv.add_argument("--sysid", type=int, default=None, help="autopilot system id (default: the first seen)")
+    sv.add_argument("--pad-offset-ned", type=float, nargs=3, default=None, metavar=("N", "E", "D"),
+                    help="the pad in the autopilot's local NED frame, m")  # fmt: skip
+    sv.add_argument("--stale-after-s", type=float, default=None, help="pose age that stops frames, s")
+    sv.add_argument("--stats-out", type=Path, default=None, help="write counters and latency JSON on exit")
+    sv.add_argument("--threads", type=int, default=1, help="OpenCV threads")
 
 
 def _camera(args, condition: str) -> Camera:
@@ -162,10 +186,45 @@ def publish_cmd(args) -> int:
     return 0
 
 
+def serve_cmd(args) -> int:
+    import signal
+    import threading
+
+    from msgs.config import ConfigError
+    from sitl.camera.serve import CameraServer, load_serve_config
+
+    logging.getLogger().setLevel(logging.INFO)
+    overrides = {
+        "pose_from": args.pose_from, "condition": args.condition, "seed": args.seed, "instance": args.instance,
+        "world_config": args.world, "camera_config": args.camera_config, "zenoh_port": args.zenoh_port,
+        "sysid": args.sysid, "stale_after_s": args.stale_after_s,
+        "pad_offset_ned_m": None if args.pad_offset_ned is None else tuple(args.pad_offset_ned),
+    }  # fmt: skip
+    cv2.setNumThreads(args.threads)
+    try:
+        server = CameraServer(load_serve_config(args.config, overrides))
+    except (ConfigError, ValueError, FileNotFoundError, OSError) as exc:
+        print(f"camera serve: error: {exc}", file=sys.stderr)
+        return 2
+    stop = threading.Event()
+    for sig in (signal.SIGTERM, signal.SIGINT):
+        signal.signal(sig, lambda *_: stop.set())
+    print("CAMERA READY", flush=True)
+    try:
+        server.run(stop)
+    finally:
+        if args.stats_out:
+            server.write_stats(args.stats_out)
+        logging.getLogger(__name__).info("camera server stats: %s", server.stats())
+        server.close()
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
     logging.basicConfig(level=logging.WARNING, format="%(levelname)s %(name)s: %(message)s")
     args = _parser().parse_args(argv)
-    return {"snapshot": snapshot, "grid": grid, "publish": publish_cmd}[args.cmd](args)
+    cmds = {"snapshot": snapshot, "grid": grid, "publish": publish_cmd, "serve": serve_cmd}
+    return cmds[args.cmd](args)
 
 
 if __name__ == "__main__":
