@@ -105,6 +105,30 @@ def test_mode_change_and_refusals_by_command_long(sitl):
     gcs.close()
 
 
+def test_set_message_interval_changes_the_rate(sitl):
+    h, key, _ = sitl
+    gcs = mc.connect(h.ports.gcs, key)
+
+    def rate(name: str, window_s: float = 2.0) -> float:
+        t0, n = time.monotonic(), 0
+        while time.monotonic() - t0 < window_s:
+            n += mc.recv(gcs, name, 0.1) is not None
+        return n / window_s
+
+    assert 25.0 <= rate("ATTITUDE") <= 35.0  # configured 30 Hz
+    ack = mc.command(gcs, C.MAV_CMD_SET_MESSAGE_INTERVAL, C.MAVLINK_MSG_ID_ATTITUDE, 200_000)  # 5 Hz
+    assert ack.result == C.MAV_RESULT_ACCEPTED
+    time.sleep(0.3)
+    assert 3.5 <= rate("ATTITUDE") <= 6.5
+    assert (
+        mc.command(gcs, C.MAV_CMD_SET_MESSAGE_INTERVAL, C.MAVLINK_MSG_ID_ATTITUDE, 0).result
+        == C.MAV_RESULT_ACCEPTED
+    )
+    time.sleep(0.3)
+    assert rate("ATTITUDE") >= 25.0  # 0 = back to the default
+    gcs.close()
+
+
 def test_refused_commands_are_counted(sitl):
     """Runs last: the process's exit statistics count the signature refusals of the first test."""
     h, _, stats = sitl

@@ -20,8 +20,11 @@ def sim():
             link.close()
 
 
-def test_starts_disarmed_on_the_pad(sim):
+def test_starts_disarmed_on_the_pad_and_publishes_truth_at_20_hz(sim):
     t = sim.latest()
+    t_end = sim.wait_truth(lambda x: x.t_s >= t.t_s + 2.0, 10.0)
+    n = sum(1 for x in sim.truths if t.t_s < x.t_s <= t_end.t_s)
+    assert n >= 39, n  # 20 Hz in sim time
     assert not t.armed and t.landed and abs(t.pos_ned_m[0]) < 0.1 and abs(t.pos_ned_m[1]) < 0.1
     assert t.pad_ned_m == (0.0, 0.0, 0.0)
 
