@@ -45,6 +45,7 @@ processes:
   staging_ned_m: [0.0, 0.0, -30.0]
   no_camera: false
   restart_companion_each_trial: true   # no companion state carries between trials (determinism)
+  start_retries: 2          # a child that fails to start before its trial begins is retried (logged, counted)
   stop_timeout_s: 5.0
   companion_stop_grace_s: 1.0
   lockstep_sitl_overrides:  # lockstep only: merged into the SITL config (a derived YAML under out/configs/)

@@ -92,6 +92,9 @@ class ProcessConfig(FrozenConfig):
         True, description="start a fresh companion per trial: costs its start-up time, but no tracker or "
         "controller state carries over, so a trial replays alike on any worker after any other trial",
     )
+    start_retries: int = Field(
+        2, ge=0, le=10, description="retries of a child start-up that fails before its trial begins"
+    )
     stop_timeout_s: float = Field(5.0, gt=0.0, le=60.0, description="SITL: SIGTERM grace before SIGKILL, s")
     companion_stop_grace_s: float = Field(
         1.0, gt=0.0, le=60.0, description="companion: SIGTERM grace before SIGKILL, s (it is restarted per trial)"

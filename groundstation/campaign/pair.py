@@ -63,6 +63,7 @@ class Pair:
         self.link: VehicleLink | None = None
         self.starts = 0
         self.companion_starts = 0
+        self.start_failures = 0  # child start-ups that failed and were retried
         self.offboard_port = self.zenoh_port = 0
 
     # --- start -----------------------------------------------------------------------------------

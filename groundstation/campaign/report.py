@@ -1,8 +1,9 @@
 """Trial rows and the campaign report (JSON), written atomically after every trial.
 
 The report is valid at every moment: an interrupted or killed campaign leaves the rows finished so
-far, ``complete: false`` and the indices that never finished. Only ``wall_time_s`` fields and
-``speedup`` depend on the wall clock; everything else replays bit for bit from the seed in lockstep.
+far, ``complete: false`` and the indices that never finished. The ``wall_time_s`` fields,
+``speedup``, ``child_start_retries`` and the probe's confidence (companion status is sampled on the
+wall clock) depend on timing; the rest replays bit for bit from the seed in lockstep.
 Paths inside the report are relative to the report's ``out`` folder so that two runs compare equal.
 """
 
@@ -67,6 +68,7 @@ def build_report(
     model_sha256: str | None,
     probe: dict[str, Any] | None = None,
     plots: dict[str, str] | None = None,
+    child_start_retries: int = 0,
 ) -> dict[str, Any]:
     rows = sorted(results, key=lambda r: r.index)
     n = len(rows)
@@ -102,6 +104,7 @@ def build_report(
         "sim_time_s": sim_time_s,
         "wall_time_s": wall_time_s,
         "speedup": (sim_time_s / wall_time_s) if wall_time_s > 0 else 0.0,
+        "child_start_retries": child_start_retries,  # start-ups retried before their trial began
         "plots": plots or {},
         "trials": [r.row() for r in rows],
     }

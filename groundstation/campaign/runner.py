@@ -51,7 +51,7 @@ class CampaignState:
     def report(self, complete: bool, plots: dict[str, str] | None = None) -> dict[str, Any]:
         return build_report(
             self.cfg, list(self.results.values()), time.monotonic() - self.wall0, complete,
-            self.model_sha256, self.probe, plots,
+            self.model_sha256, self.probe, plots, sum(p.start_failures for p in self.pairs),
         )
 
 
@@ -62,6 +62,19 @@ def _failed_start(start: TrialStart, worker: int, reason: str, wall_s: float) ->
         final_error_xy_m=None, final_error_z_m=None, touchdown_speed_m_s=None, max_tilt_deg=None,
         duration_s=0.0, wall_time_s=wall_s, worker=worker, truth_csv=None, tlog=None,
     )
+
+
+def _start_pair(pair: Pair, cfg: CampaignConfig) -> None:
+    """Start the pair, retrying ``start_retries`` times: a start-up failure is no trial's failure."""
+    for attempt in range(cfg.processes.start_retries + 1):
+        try:
+            pair.start(with_companion=not cfg.processes.restart_companion_each_trial)
+            return
+        except ChildError as exc:
+            if attempt == cfg.processes.start_retries:
+                raise
+            pair.start_failures += 1
+            log.warning("worker %d: pair start failed (%s); retrying", pair.worker, exc)
 
 
 def _recover(pair: Pair, cfg: CampaignConfig, res: TrialResult) -> bool:
@@ -102,7 +115,7 @@ def _worker(
             wall0 = time.monotonic()
             if needs_start:
                 try:
-                    pair.start(with_companion=not st.cfg.processes.restart_companion_each_trial)
+                    _start_pair(pair, st.cfg)
                 except ChildError as exc:
                     done.put(_failed_start(start, pair.worker, f"pair start failed: {exc}", time.monotonic() - wall0))
                     continue
@@ -117,7 +130,7 @@ def _worker(
             done.put(res)
         if pair.worker == 0 and st.cfg.probe.enabled and not st.stop.is_set():
             if needs_start:
-                pair.start(with_companion=not st.cfg.processes.restart_companion_each_trial)
+                _start_pair(pair, st.cfg)
             st.probe = probe_confidence(pair, st.cfg, st.stop)
     except Interrupted:
         pass

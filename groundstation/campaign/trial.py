@@ -110,7 +110,15 @@ def prepare(pair: Pair, start: TrialStart, condition: str, cfg: CampaignConfig) 
     """
     assert pair.link is not None
     if cfg.processes.restart_companion_each_trial:
-        fresh_companion(pair, start, condition, cfg)
+        for attempt in range(cfg.processes.start_retries + 1):
+            try:
+                fresh_companion(pair, start, condition, cfg)
+                break
+            except ChildError as exc:  # before the trial began: not the landing's failure
+                if attempt == cfg.processes.start_retries:
+                    raise
+                pair.start_failures += 1
+                log.warning("trial %d: companion start failed (%s); retrying", start.index, exc)
     _control(pair, SimControlRequest(op=SimOp.PAUSE))
     _camera(pair, False)
     if cfg.trial.align_period_s > 0:
