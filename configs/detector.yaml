@@ -1,5 +1,5 @@
 # Detector defaults for a new model (architecture) and inference settings. A checkpoint carries its own copy.
-input_size_px: 256          # px, square network input; 448-px camera frames are resized to this
+input_size_px: 192          # px, square network input; 448-px camera frames are resized to this (CPU cost)
 widths: [16, 32, 48, 64, 96]   # channels of the 5 backbone stages
 neck_channels: 48
 conf_threshold: 0.25        # detections below are dropped

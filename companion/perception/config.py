@@ -19,7 +19,7 @@ STRIDES_PX = (8, 16, 32)
 class DetectorConfig(FrozenConfig):
     """Compact anchor-free detector: 5-stage CNN backbone, FPN neck, one head per stride (8, 16, 32)."""
 
-    input_size_px: int = Field(256, ge=64, le=1024, description="square network input side, px (multiple of 32)")
+    input_size_px: int = Field(192, ge=64, le=1024, description="square network input side, px (multiple of 32)")
     widths: tuple[int, int, int, int, int] = Field(
         (16, 32, 48, 64, 96), description="channels of the 5 backbone stages (strides 2..32)"
     )

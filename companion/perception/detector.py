@@ -87,7 +87,6 @@ class Detector:
         self.meta = meta or {}
         self._centres, self._strides = cell_centres(cfg.input_size_px)
         self._lock = threading.Lock()
-        torch.set_num_threads(cfg.num_threads)
 
     def with_config(self, **changes: object) -> Detector:
         """The same weights with changed inference settings (thresholds, threads)."""
@@ -151,7 +150,6 @@ class EnsembleDetector:
             raise ValueError("an ensemble needs at least one member")
         self.members = members
         self.cfg = cfg
-        torch.set_num_threads(cfg.num_threads)
 
     def detect(self, image_bgr: np.ndarray) -> list[Detection]:
         return self.fuse(image_bgr, self.cfg.conf_threshold)
@@ -201,7 +199,8 @@ def load_detector(path: str | Path, overrides: dict | None = None) -> Detector |
     """A checkpoint file -> :class:`Detector`; an ensemble directory -> :class:`EnsembleDetector`.
 
     ``overrides`` change inference fields of the stored config (e.g. ``{"conf_threshold": 0.1}``);
-    architecture fields cannot be overridden (they must match the weights).
+    architecture fields cannot be overridden (they must match the weights). Sets torch's thread count
+    from the config (process-wide: the companion runs one detector; training code never calls this).
     """
     p = Path(path)
     if p.is_dir():
@@ -211,8 +210,11 @@ def load_detector(path: str | Path, overrides: dict | None = None) -> Detector |
         names = json.loads(manifest.read_text())["members"]
         members = [_single(p / n, overrides) for n in names]
         log.info("loaded ensemble of %d members from %s", len(members), p)
+        torch.set_num_threads(members[0].cfg.num_threads)
         return EnsembleDetector(members, members[0].cfg)
-    return _single(p, overrides)
+    det = _single(p, overrides)
+    torch.set_num_threads(det.cfg.num_threads)
+    return det
 
 
 _ARCH_FIELDS = ("input_size_px", "widths", "neck_channels")

@@ -41,12 +41,12 @@ MIN_LR_FRACTION = 0.05
 
 class TrainConfig(FrozenConfig):
     epochs: int = Field(30, ge=1, le=1000, description="passes over the training split")
-    batch_size: int = Field(32, ge=1, le=1024, description="images per optimiser step")
+    batch_size: int = Field(16, ge=1, le=1024, description="images per optimiser step")
     lr: float = Field(0.003, gt=0.0, le=1.0, description="AdamW peak learning rate from scratch")
     finetune_lr: float = Field(0.001, gt=0.0, le=1.0, description="peak learning rate when fine-tuning (--init)")
     weight_decay: float = Field(0.0005, ge=0.0, le=1.0, description="AdamW decoupled weight decay")
     warmup_epochs: float = Field(1.0, ge=0.0, le=100.0, description="linear warm-up length, epochs")
-    num_threads: int = Field(2, ge=1, le=64, description="torch intra-op threads (fixed for determinism)")
+    num_threads: int = Field(1, ge=1, le=64, description="torch intra-op threads (fixed for determinism)")
     eval_conf_threshold: float = Field(0.001, ge=0.0, le=1.0, description="score floor for mAP")
     pr_conf_threshold: float = Field(0.25, ge=0.0, le=1.0, description="score floor for precision/recall")
     eval_every_epochs: int = Field(1, ge=1, le=1000, description="validation period, epochs")
@@ -147,6 +147,7 @@ def train(train_data: SplitData, val_data: SplitData, *, scale: float, brightnes
         if (epoch + 1) % tcfg.eval_every_epochs == 0 or epoch + 1 == tcfg.epochs:
             model.eval()
             row |= evaluate_split(Detector(model, dcfg), val_data, tcfg.eval_conf_threshold, tcfg.pr_conf_threshold)
+            torch.set_num_threads(tcfg.num_threads)  # nothing may change it mid-run (determinism, speed)
         result.history.append(row)
         log.info("epoch %d: %s", epoch + 1, {k: round(v, 4) for k, v in row.items()})
     model.eval()

@@ -17,6 +17,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--brightness", type=float, required=True, help="HSV value gain range B: [1-B, 1+B], B in [0,1]")
     p.add_argument("--seed", type=int, default=0, help="seed of initialisation, batch order and augmentation")
     p.add_argument("--epochs", type=int, default=None, help="override configs/train.yaml epochs")
+    p.add_argument("--batch-size", type=int, default=None, help="override configs/train.yaml batch_size")
     p.add_argument("--init", default=None, help="checkpoint to fine-tune from")
     p.add_argument("--out", required=True, help="output folder (model.pt, model.report.json, model.curves.png)")
     p.add_argument("--report", default=None, help="also write the report JSON here")
@@ -30,7 +31,7 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: list[str]) -> int:
     args = build_parser().parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(levelname)s %(name)s: %(message)s")
-    tcfg = load_train_config(args.config, {"epochs": args.epochs})
+    tcfg = load_train_config(args.config, {"epochs": args.epochs, "batch_size": args.batch_size})
     dkw = {"path": args.detector_config} if args.detector_config else {}
     dcfg = load_detector_config(**dkw, overrides={"input_size_px": args.input_size})
     report = run_training(args.data, args.out, scale=args.scale, brightness=args.brightness, seed=args.seed,

@@ -1,0 +1,120 @@
+"""Perception benchmark: inference latency, training throughput, accuracy on synthetic val and SITL frames.
+
+    .venv/bin/python benchmarks/perception.py [--model models/helipad.pt] [--json FILE]
+
+Baselines measured in the same run: latency with 2 threads against 1 thread (and the 15 ms target,
+a fraction of the 100 ms camera period); training throughput at the shipped config. Accuracy: the
+shipped model on the held-out val split of make-model's dataset (regenerated if absent, seeded),
+and recall / mean confidence on frames of the SITL camera per condition (a different world: the
+domain gap the BO service is meant to close).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import time
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from companion.perception import HelipadNet, load_detector
+from companion.perception.model import cell_centres, flatten_outputs
+from groundstation.dataset.synth import generate_tile
+from groundstation.perception.augment import augment, sample_rng
+from groundstation.perception.data import load_split
+from groundstation.perception.loss import assign_targets, detection_loss
+from groundstation.perception.make_model import DEFAULT_N_TILES, REPO, ensure_synth
+from groundstation.perception.sitl_frames import evaluate_on_sitl_frames
+from groundstation.perception.train import evaluate_split, load_train_config
+
+LATENCY_TARGET_MS = 15.0
+CONDITIONS = ["day", "dusk", "night", "rain", "night_rain", "fog"]
+
+
+def latency_ms(det, threads: int, n: int = 60) -> tuple[float, float]:
+    torch.set_num_threads(threads)
+    img = generate_tile(123, 0)[0][96:544, 96:544].copy()  # a 448 x 448 frame
+    for _ in range(5):
+        det.detect(img)
+    ts = []
+    for _ in range(n):
+        t0 = time.perf_counter()
+        det.detect(img)
+        ts.append((time.perf_counter() - t0) * 1e3)
+    return float(np.percentile(ts, 50)), float(np.percentile(ts, 99))
+
+
+def train_images_per_s(cfg, data, steps: int = 6) -> float:
+    tcfg = load_train_config()
+    torch.set_num_threads(tcfg.num_threads)
+    torch.manual_seed(0)
+    model = HelipadNet(cfg).train()
+    opt = torch.optim.AdamW(model.parameters(), lr=1e-3)
+    c_t, s_t = cell_centres(cfg.input_size_px)
+    c, s = c_t.numpy(), s_t.numpy()
+    n, t0 = 0, 0.0
+    for step in range(steps + 1):
+        if step == 1:
+            t0 = time.perf_counter()  # the first step pays one-off allocation
+        idx = range(step * tcfg.batch_size, (step + 1) * tcfg.batch_size)
+        imgs, poss, tgts = [], [], []
+        for i in idx:
+            img, boxes = augment(data.images[i % len(data)], data.boxes[i % len(data)], 0.5, 0.4, sample_rng(0, 0, i))
+            p, t = assign_targets(boxes, c, s)
+            imgs.append(img[..., ::-1])
+            poss.append(p)
+            tgts.append(t)
+        x = torch.from_numpy(np.ascontiguousarray(np.stack(imgs))).permute(0, 3, 1, 2).float() / 255.0
+        loss, _ = detection_loss(flatten_outputs(model(x)), torch.from_numpy(np.stack(poss)),
+                                 torch.from_numpy(np.stack(tgts)), c_t, s_t)
+        opt.zero_grad()
+        loss.backward()
+        opt.step()
+        n += len(idx) if step else 0
+    return n / (time.perf_counter() - t0)
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--model", default=str(REPO / "models" / "helipad.pt"))
+    ap.add_argument("--data", default=str(REPO / "out" / "make-model" / f"synth_n{DEFAULT_N_TILES}_s0"))
+    ap.add_argument("--sitl-frames-per-band", type=int, default=4, help="SITL frames per altitude band and condition")
+    ap.add_argument("--json", default=None)
+    args = ap.parse_args()
+    logging.basicConfig(level=logging.WARNING)
+    det = load_detector(args.model)
+    p50_1, p99_1 = latency_ms(det, 1)
+    p50, p99 = latency_ms(det, 2)
+    ensure_synth(Path(args.data), DEFAULT_N_TILES, 0)
+    tcfg = load_train_config()
+    val = load_split(args.data, "val", det.cfg.input_size_px)
+    acc = evaluate_split(det, val, tcfg.eval_conf_threshold, tcfg.pr_conf_threshold)
+    ips = train_images_per_s(det.cfg, val)
+    torch.set_num_threads(det.cfg.num_threads)
+    sitl = evaluate_on_sitl_frames(det, CONDITIONS, args.sitl_frames_per_band, seed=0)
+    out = {"model": args.model, "input_size_px": det.cfg.input_size_px,
+           "latency_ms_p50_2threads": p50, "latency_ms_p99_2threads": p99,
+           "latency_ms_p50_1thread_baseline": p50_1, "latency_ms_p99_1thread_baseline": p99_1,
+           "speedup_2_vs_1_thread": p50_1 / p50, "latency_target_ms": LATENCY_TARGET_MS,
+           "p50_over_target": p50 / LATENCY_TARGET_MS, "train_images_per_s_1thread": ips,
+           "synthetic_val": {**acc, "n_images": len(val)}, "sitl_frames": sitl}
+    print(f"latency p50 {p50:.1f} ms / p99 {p99:.1f} ms (2 threads); 1-thread baseline p50 {p50_1:.1f} ms "
+          f"-> x{p50_1 / p50:.2f}; target {LATENCY_TARGET_MS:.0f} ms -> {p50 / LATENCY_TARGET_MS:.2f} of it")
+    print(f"training {ips:.1f} images/s (1 thread, input {det.cfg.input_size_px} px)")
+    print(f"synthetic val ({len(val)} images): mAP50 {acc['map50']:.3f}  mAP50-95 {acc['map50_95']:.3f}  "
+          f"P {acc['precision']:.3f}  R {acc['recall']:.3f}")
+    for cond, bands in sitl.items():
+        cells = "  ".join(f"{b}: R {v['recall']:.2f} conf {v['mean_confidence']:.2f} (n={v['frames_in_view']})"
+                          for b, v in bands.items())
+        print(f"SITL {cond:<10} {cells}")
+    if args.json:
+        Path(args.json).parent.mkdir(parents=True, exist_ok=True)
+        Path(args.json).write_text(json.dumps(out, indent=1))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
