@@ -1,0 +1,5 @@
+import sys
+
+from groundstation.external.cli import main
+
+sys.exit(main())

@@ -1,0 +1,115 @@
+"""Take off and fly to the start point through the GCS link, then hand over in Hold.
+
+PX4's own way from a ground station: arm, NAV_TAKEOFF to a low height, then offboard setpoints
+(streamed before and during OFFBOARD, as PX4 requires) to the start point, and once it has settled
+there, Hold (AUTO.LOITER), so the companion's 'land' starts from a hovering vehicle. The setpoints are
+velocities from a proportional law with a speed limit (the station closes the position loop on the
+telemetry): gentler on a heavy vehicle than a 30 m position step, and flown alike by every autopilot.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import threading
+import time
+
+import numpy as np
+
+from groundstation.external.config import PositioningConfig
+from groundstation.external.gcs import LANDED_ON_GROUND, PX4_HOLD, PX4_OFFBOARD, GcsError, GcsLink
+
+log = logging.getLogger(__name__)
+
+PX4_TAKEOFF_MODE = (4 << 16) | (2 << 24)
+
+
+def _wait(pred, timeout_s: float, what: str, stop: threading.Event) -> None:
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        if stop.is_set():
+            raise GcsError(f"interrupted while waiting for {what}")
+        if pred():
+            return
+        time.sleep(0.05)
+    raise GcsError(f"timed out after {timeout_s:.0f} s waiting for {what}")
+
+
+def take_off(link: GcsLink, cfg: PositioningConfig, stop: threading.Event) -> None:
+    """Arm and climb to ``takeoff_height_m`` above home (skipped when already flying)."""
+    st = link.wait_state(30.0)
+    if st.armed and st.landed_state != LANDED_ON_GROUND:
+        log.info("already in the air at %s: no take-off", st.pos_ned_m)
+        return
+    link.arm()
+    link.takeoff(st.home_amsl_m + cfg.takeoff_height_m)
+    log.info("take-off to %.1f m above home", cfg.takeoff_height_m)
+
+    def climbed() -> bool:
+        s = link.state()
+        return s is not None and -s.pos_ned_m[2] >= 0.8 * cfg.takeoff_height_m
+
+    _wait(climbed, cfg.timeout_s, "the take-off height", stop)
+
+
+class SetpointStream:
+    """Velocity setpoints toward a target at a fixed rate in a thread (PX4 leaves OFFBOARD when they stop).
+
+    v = clip(gain * (target - pos)), |v_xy| <= max_speed_xy, |v_z| <= max_speed_z."""
+
+    def __init__(self, link: GcsLink, target_ned_m, yaw_rad: float, cfg: PositioningConfig) -> None:
+        self.link, self.target, self.yaw = link, np.asarray(target_ned_m, dtype=float), yaw_rad
+        self.cfg, self.period = cfg, 1.0 / cfg.setpoint_rate_hz
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, name="setpoints", daemon=True)
+        self._thread.start()
+
+    def velocity(self, pos_ned_m) -> np.ndarray:
+        v = self.cfg.gain_1_s * (self.target - np.asarray(pos_ned_m, dtype=float))
+        vxy = float(np.hypot(v[0], v[1]))
+        if vxy > self.cfg.max_speed_xy_m_s:
+            v[:2] *= self.cfg.max_speed_xy_m_s / vxy
+        v[2] = float(np.clip(v[2], -self.cfg.max_speed_z_m_s, self.cfg.max_speed_z_m_s))
+        return v
+
+    def _run(self) -> None:
+        while not self._stop.is_set():
+            s = self.link.state()
+            v = np.zeros(3) if s is None else self.velocity(s.pos_ned_m)
+            self.link.velocity_setpoint(tuple(v), self.yaw)
+            self._stop.wait(self.period)
+
+    def close(self) -> None:
+        self._stop.set()
+        self._thread.join(timeout=2.0)
+
+
+def fly_to(
+    link: GcsLink, target_ned_m, yaw_rad: float, cfg: PositioningConfig, stop: threading.Event
+) -> float:
+    """Offboard position control to ``target_ned_m``, settle, then Hold; returns the wall time taken."""
+    t0 = time.monotonic()
+    stream = SetpointStream(link, target_ned_m, yaw_rad, cfg)
+    try:
+        time.sleep(3 * stream.period)  # setpoints first, then OFFBOARD
+        link.set_mode(PX4_OFFBOARD)
+        settled_since: list[float] = []
+
+        def settled() -> bool:
+            s = link.state()
+            if s is None:
+                return False
+            near = math.dist(s.pos_ned_m, target_ned_m) <= cfg.arrive_tol_m
+            slow = float(np.linalg.norm(s.vel_ned_m_s)) <= cfg.settle_speed_m_s
+            if not (near and slow):
+                settled_since.clear()
+                return False
+            settled_since[:] = settled_since or [time.monotonic()]
+            return time.monotonic() - settled_since[0] >= cfg.settle_s
+
+        _wait(settled, cfg.timeout_s, f"the start point {tuple(round(x, 1) for x in target_ned_m)}", stop)
+        link.set_mode(PX4_HOLD)
+    finally:
+        stream.close()
+    log.info("at the start point after %.1f s: Hold", time.monotonic() - t0)
+    return time.monotonic() - t0
