@@ -221,6 +221,10 @@ class Runtime:
             sent = await self._execute(decision, view)
             if frame is not None and isinstance(self.source, ZenohCameraSource):
                 self._ack(frame, sent)
+            if frame is not None and log.isEnabledFor(logging.DEBUG):
+                box = None if perception.target is None else perception.target.box_xyxy_px
+                log.debug("frame %d stamp %d att %d q %r pos %r box %r phase %s cmd %r", frame.seq, frame.stamp_us,
+                          self.link.telemetry.attitude_stamp_us, view.q_wxyz, view.pos_ned_m, box, decision.phase.value, sent)  # fmt: skip
             if frame is not None:
                 self.latency.add(frame, t_start, time.monotonic())
             self._update_status(view, perception, decision, sent)
