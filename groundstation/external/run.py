@@ -3,8 +3,10 @@ the GCS link (take off, position, hand over), the landing commanded over ``compa
 scored from the camera server's ``sim/truth`` (the autopilot's own telemetry).
 
 Simplified: the autopilot's position estimate stands in for the truth (on a bench that is all there
-is; against our SITL the test checks the SITL's real truth as well). The companion is started once the
-vehicle is in the air, so that it does not take off by itself (it would, from the ground).
+is; against our SITL the test checks the SITL's real truth as well). The companion gets a derived config
+with ``mission.takeoff_if_on_ground: false``: this station flies the take-off and the positioning, so
+the companion must not take off by itself (its own config is read, that one field changed, and the
+result written next to the logs).
 """
 
 from __future__ import annotations
@@ -18,6 +20,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+import yaml
 
 from groundstation.campaign.link import LinkError, VehicleLink
 from groundstation.campaign.scoring import final_error, is_success, tilt_deg
@@ -27,6 +30,7 @@ from groundstation.external.gcs import GcsError, GcsLink
 from groundstation.procs import Child, ChildError
 from msgs import CompanionPhase, Keys, SimTruth
 from msgs.companion import CompanionOp
+from msgs.config import read_yaml
 from msgs.keys import instance_ports
 
 log = logging.getLogger(__name__)
@@ -52,12 +56,22 @@ def _camera_child(cfg: ExternalConfig, ep: Endpoints, out: Path) -> Child:
     return Child("camera", argv, out / "camera.log", env={"OMP_NUM_THREADS": "1"})
 
 
+COMPANION_DEFAULT_CONFIG = Path(__file__).resolve().parents[2] / "configs" / "companion.yaml"
+
+
+def companion_config(cfg: ExternalConfig, out: Path) -> Path:
+    """The companion's YAML with take-off left to this station; written to ``out/companion.yaml``."""
+    data = read_yaml(cfg.companion_config or COMPANION_DEFAULT_CONFIG)
+    data.setdefault("mission", {})["takeoff_if_on_ground"] = False
+    path = out / "companion.yaml"
+    path.write_text(yaml.safe_dump(data, sort_keys=False))
+    return path
+
+
 def _companion_child(cfg: ExternalConfig, ep: Endpoints, out: Path) -> Child:
     argv = [sys.executable, "-m", "companion", "--instance", str(cfg.instance), "--mavlink", ep.companion_url,
             "--zenoh-connect", ep.zenoh_endpoint, "--model", str(Path(cfg.model).resolve()),
-            "--stats-json", str(out / "companion_stats.json")]  # fmt: skip
-    if cfg.companion_config:
-        argv += ["--config", cfg.companion_config]
+            "--stats-json", str(out / "companion_stats.json"), "--config", str(companion_config(cfg, out))]  # fmt: skip
     return Child("companion", argv, out / "companion.log", env={"OMP_NUM_THREADS": "1"})
 
 
@@ -125,16 +139,17 @@ def run_external(cfg: ExternalConfig, out: Path, stop: threading.Event) -> dict[
     wall0 = time.monotonic()
     try:
         children.append(_camera_child(cfg, ep, out))
+        children.append(_companion_child(cfg, ep, out))  # boots (torch, model) while the vehicle climbs
         children[0].wait_ready("CAMERA READY", cfg.ready_timeout_s)
         vlink = VehicleLink(Keys.for_instance(cfg.instance), ep.zenoh_endpoint, cfg.command_timeout_s)
         take_off(link, cfg.positioning, stop)
-        children.append(_companion_child(cfg, ep, out))
         positioning_s = fly_to(link, target, np.deg2rad(cfg.yaw_deg), cfg.positioning, stop)
         _wait_phase(vlink, CompanionPhase.HOLD, children[1], cfg.ready_timeout_s)
         vlink.drain_truth()
         _command_land(vlink, cfg.ready_timeout_s)
         t_land_wall = time.monotonic()
         outcome, last, reason = _monitor(vlink, cfg, children, stop)
+        time.sleep(0.3)  # the companion's next status (10 Hz) reports the end of its mission
         phase = vlink.status.phase.value if vlink.status else None
     finally:
         for c in reversed(children):
