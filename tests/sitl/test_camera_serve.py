@@ -45,8 +45,8 @@ def _free(kind: int) -> int:
 class Server:
     """``python -m sitl.camera serve`` as a child process; always terminated, then killed."""
 
-    def __init__(self, tmp: Path, *extra: str) -> None:
-        self.mav_port, self.zenoh_port = _free(socket.SOCK_DGRAM), _free(socket.SOCK_STREAM)
+    def __init__(self, tmp: Path, *extra: str, mav_port: int | None = None) -> None:
+        self.mav_port, self.zenoh_port = mav_port or _free(socket.SOCK_DGRAM), _free(socket.SOCK_STREAM)
         self.stats_path = tmp / "serve_stats.json"
         self.err = (tmp / "serve.err").open("w")
         cmd = [sys.executable, "-m", "sitl.camera", "serve", "--pose-from", f"udpin:127.0.0.1:{self.mav_port}",
@@ -208,15 +208,20 @@ MAX_P99_ABS_DIFF = 4  # grey levels, 99th percentile (measured: 1)
 def test_frames_match_the_sitl_rendering(tmp_path):
     from sitl.app.harness import SitlPorts, SitlProcessHandle
 
-    server = Server(tmp_path)
-    ports = SitlPorts(gcs=server.mav_port)
+    mav_port = _free(socket.SOCK_DGRAM)
+    ports = SitlPorts(gcs=mav_port)
+    booted: list[Server] = []  # the server boots while the SITL does (both take seconds)
+    boot = threading.Thread(target=lambda: booted.append(Server(tmp_path, mav_port=mav_port)))
+    boot.start()
     own = served = None
     try:
         with SitlProcessHandle(
             "--start-ned", "3", "-2", "-25", "--yaw-deg", "30", "--seed", "0", ports=ports
         ):
-            own, served = Frames(ports.zenoh_endpoint), Frames(f"tcp/127.0.0.1:{server.zenoh_port}")
-            time.sleep(5.0)
+            boot.join()
+            assert booted, "camera server did not start"
+            own, served = Frames(ports.zenoh_endpoint), Frames(f"tcp/127.0.0.1:{booted[0].zenoh_port}")
+            time.sleep(3.5)
             with own.lock, served.lock:
                 a = {f.header.stamp_us: f for _, f in own.frames}
                 b = {f.header.stamp_us: f for _, f in served.frames}
@@ -224,7 +229,9 @@ def test_frames_match_the_sitl_rendering(tmp_path):
         for fr in (own, served):
             if fr is not None:
                 fr.close()
-        server.stop()
+        boot.join()
+        for server in booted:
+            server.stop()
     common = sorted(set(a) & set(b))
     assert len(common) >= 10, f"{len(common)} frames with equal stamps (sitl {len(a)}, server {len(b)})"
     worst = (0.0, 0.0)
