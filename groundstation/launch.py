@@ -41,6 +41,8 @@ def build_parser() -> argparse.ArgumentParser:
     ap.add_argument("--report", help="report JSON (default OUT/launch.json)")
     ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
     ap.add_argument("-v", "--verbose", action="store_true")
+    ap.add_argument("--external-autopilot", action="store_true",
+                    help="fly an external autopilot over MAVLink instead (see python -m groundstation.external -h)")  # fmt: skip
     return ap
 
 
@@ -70,6 +72,11 @@ def launch(cfg: CampaignConfig, start: TrialStart, report_path: Path, stop: thre
 
 
 def main(argv: list[str] | None = None) -> int:
+    argv = sys.argv[1:] if argv is None else argv
+    if "--external-autopilot" in argv:  # hardware in the loop: no SITL here (groundstation/external)
+        from groundstation.external.cli import main as external_main
+
+        return external_main(argv)
     args = build_parser().parse_args(argv)
     logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING, format="%(levelname)s %(name)s: %(message)s")
     args.trials, args.workers, args.no_progress = 1, 1, True
