@@ -1,7 +1,7 @@
 """Hardware in the loop with our own SITL standing in for the external autopilot.
 
 The SITL runs with its camera off (``--no-camera``), starting disarmed on the pad; the ground station
-(``python -m groundstation.external``, a real process) owns the SITL's GCS link, forwards it to the
+(``python -m groundstation launch --external-autopilot``, a real process) owns the SITL's GCS link, forwards it to the
 camera server (``python -m sitl.camera serve``) that renders from the MAVLink pose, starts the
 unchanged companion, takes off, flies to 10 m off and 30 m up, and commands the landing. Judged on the
 SITL's own truth (not on the telemetry the ground station scored): landed and disarmed within 4 m
@@ -41,7 +41,7 @@ def test_lands_an_external_autopilot(tmp_path):
     with SitlProcessHandle("--no-camera", "--seed", "1", ports=ports) as sitl:
         truth = SimLink(ports.zenoh_endpoint)
         report = tmp_path / "external.json"
-        cmd = [sys.executable, "-m", "groundstation.external", "--mavlink", f"udpin:127.0.0.1:{ports.gcs}",
+        cmd = [sys.executable, "-m", "groundstation", "launch", "--external-autopilot", "--mavlink", f"udpin:127.0.0.1:{ports.gcs}",
                "--companion-mavlink", f"udpin://127.0.0.1:{ports.offboard}",
                "--pose-port", str(_free(socket.SOCK_DGRAM)), "--zenoh-port", str(_free(socket.SOCK_STREAM)),
                "--start-ned", *map(str, START_NED), "--rest-height-m", str(GEAR_HEIGHT_M),
