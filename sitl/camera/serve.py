@@ -137,6 +137,8 @@ class PoseStream:
                 log.info("following autopilot system %d", src)
         if self.sysid is None and kind in POSE_TYPES:
             self.sysid = src
+        if self.sysid is None:  # nothing from an autopilot yet: nothing to follow
+            return
         if src != self.sysid:
             self.counts["other_system"] += 1
             return
