@@ -1,9 +1,9 @@
 """Hardware in the loop with our own SITL standing in for the external autopilot.
 
 The SITL runs with its camera off (``--no-camera``), starting disarmed on the pad; the ground station
-(``python -m groundstation launch --external-autopilot``, a real process) owns the SITL's GCS link, forwards it to the
-camera server (``python -m sitl.camera serve``) that renders from the MAVLink pose, starts the
-unchanged companion, takes off, flies to 10 m off and 30 m up, and commands the landing. Judged on the
+(``python -m groundstation launch --external-autopilot``, a real process) owns the SITL's GCS link,
+forwards it to the camera server (``python -m sitl.camera serve``) that renders from the MAVLink pose,
+starts the unchanged companion, takes off, flies to 10 m off and 30 m up, and commands the landing. Judged on the
 SITL's own truth (not on the telemetry the ground station scored): landed and disarmed within 4 m
 horizontally and 1 m vertically (gear on the pad) of the pad centre.
 """
