@@ -6,8 +6,8 @@ Runs a realtime SITL (camera at 10 Hz) and ``python -m companion --auto-land`` a
 loopback ports, lets the companion fly the landing for ``--duration-s`` of wall time, stops it with
 SIGTERM and reads its ``--stats-json``: latency from a frame's arrival (Zenoh callback) to its velocity
 setpoint having gone out through MAVSDK, p50/p99; the processed frame rate; and the loop time, whose
-inverse is the rate it could sustain. Baseline, measured in the same run on a frame of the same
-stream after the pair is stopped: ``detector.detect`` alone, in this process, one torch thread.
+inverse is the rate it could sustain. Baseline, measured in the same run after the pair is stopped:
+``detector.detect`` alone on every frame of that flight (decoded beforehand), one torch thread.
 """
 
 from __future__ import annotations
@@ -72,7 +72,7 @@ def wait_for(log: Path, text: str, p: subprocess.Popen, timeout_s: float) -> Non
     raise RuntimeError(f"{log.name}: no {text!r}:\n{log.read_text()[-3000:]}")
 
 
-def run_pair(model: Path, duration_s: float, workdir: Path) -> tuple[dict, CameraFrame | None]:
+def run_pair(model: Path, duration_s: float, workdir: Path) -> tuple[dict, list[CameraFrame]]:
     off, gcs, zen = free_port(socket.SOCK_DGRAM), free_port(socket.SOCK_DGRAM), free_port(socket.SOCK_STREAM)
     sitl_log, comp_log, stats = workdir / "sitl.log", workdir / "companion.log", workdir / "stats.json"
     sitl = start([sys.executable, "-m", "sitl", "--clock", "realtime", "--start-ned", "8", "0", "-30",
@@ -98,20 +98,22 @@ def run_pair(model: Path, duration_s: float, workdir: Path) -> tuple[dict, Camer
         stop(sitl)
         if session is not None:
             session.close()
-    return json.loads(stats.read_text()), (frames[-1] if frames else None)
+    return json.loads(stats.read_text()), frames
 
 
-def detector_baseline(model: Path, frame: CameraFrame, n: int = 50) -> float:
+def detector_baseline(model: Path, frames: list[CameraFrame]) -> float:
+    """``detect`` alone on the frames of the same flight (decoded beforehand), one torch thread."""
     import torch
 
     from companion.perception import load_detector
 
     torch.set_num_threads(1)
     det = load_detector(model, {"num_threads": 1})
-    image = decode_payload(frame.header, frame.payload)
-    det.detect(image)
+    images = [decode_payload(f.header, f.payload) for f in frames]
+    for image in images[:5]:  # warm-up
+        det.detect(image)
     times = []
-    for _ in range(n):
+    for image in images:
         t0 = time.perf_counter()
         det.detect(image)
         times.append(time.perf_counter() - t0)
@@ -125,11 +127,11 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--json", type=Path, help="write the figures here")
     args = ap.parse_args(argv)
     with tempfile.TemporaryDirectory(prefix="bench_companion_") as tmp:
-        stats, frame = run_pair(args.model, args.duration_s, Path(tmp))
-    if frame is None or stats.get("frames", 0) == 0:
+        stats, frames = run_pair(args.model, args.duration_s, Path(tmp))
+    if not frames or stats.get("frames", 0) == 0:
         print("benchmark failed: no frames reached the companion", file=sys.stderr)
         return 1
-    base_ms = detector_baseline(args.model, frame)
+    base_ms = detector_baseline(args.model, frames)
     out = {
         "clock": "realtime",
         "camera_rate_hz": 10.0,
