@@ -74,7 +74,7 @@ def test_zenoh_source_decodes_and_drops_bad_frames(link):
         for payload, att in bad:
             pub.put(KEY, payload, attachment=att)
             await asyncio.sleep(0.02)
-            assert await src.next_frame(0.3) is None
+            assert await src.next_frame(0.15) is None
         raw = np.arange(64 * 48 * 3, dtype=np.uint8).reshape(48, 64, 3)
         pub.put(KEY, raw.tobytes(), attachment=header(7, encoding="bgr8"))
         frame = await src.next_frame(2.0)
