@@ -16,12 +16,16 @@ LAND = (4 << 16) | (6 << 24)
 OFFBOARD = 6 << 16
 
 
-def connect(port: int, key: bytes | None = None) -> mavutil.mavfile:
+def connect(port: int, key: bytes | None = None, trust_incoming: bool = False) -> mavutil.mavfile:
+    """Listen on ``port`` until the autopilot's first heartbeat. ``key`` signs what we send;
+    ``trust_incoming`` accepts incoming messages whatever their signature (a client with a wrong key
+    that must still hear the autopilot, to show that *its* commands are the ones refused)."""
     conn = mavutil.mavlink_connection(
         f"udpin:127.0.0.1:{port}", source_system=255, source_component=190, dialect="common"
     )
     if key is not None:
-        conn.setup_signing(key, sign_outgoing=True)
+        accept_any = (lambda *_: True) if trust_incoming else None
+        conn.setup_signing(key, sign_outgoing=True, allow_unsigned_callback=accept_any)
     conn.wait_heartbeat(timeout=15)
     return conn
 
