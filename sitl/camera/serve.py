@@ -30,6 +30,7 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
+import cv2
 import numpy as np
 from pydantic import Field
 
@@ -284,7 +285,14 @@ class CameraServer:
         )
         self._truth = self.session.declare_publisher(self.keys.sim_truth)
         self.period_s = 1.0 / self.camera.rate_hz
-        self.counts: dict[str, int] = {"messages": 0, "malformed": 0, "frames": 0, "stale_periods": 0}
+        self.camera.render([0.0, 0.0, -30.0], [1.0, 0.0, 0.0, 0.0], [0.0] * 3, [0.0] * 3, 0.0)  # warm caches
+        self.counts: dict[str, int] = {
+            "messages": 0,
+            "malformed": 0,
+            "frames": 0,
+            "stale_periods": 0,
+            "render_errors": 0,
+        }
         self.latency_s: list[float] = []
         self._box: tuple[float, float, float, float] | None = None
         self._frame_seq: int | None = None
@@ -349,7 +357,11 @@ class CameraServer:
             self.counts["stale_periods"] += 0 if fresh else 1
             self._was_fresh = fresh
         if fresh:
-            self._render_due()
+            try:
+                self._render_due()
+            except (ValueError, RuntimeError, cv2.error) as exc:  # a bad pose must not stop the server
+                self.counts["render_errors"] += 1
+                log.warning("frame not rendered: %s", exc)
             self._publish_truth(wall)
 
     def run(self, stop: threading.Event) -> None:
