@@ -22,7 +22,7 @@ DEFAULT_CONDITIONS = ("day", "night")
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m groundstation demo", description=__doc__.splitlines()[0])
-    ap.add_argument("--trials", type=int, default=3, help="trials per condition (default 3)")
+    ap.add_argument("--trials", type=int, default=2, help="trials per condition (default 2)")
     ap.add_argument("--conditions", nargs="+", default=list(DEFAULT_CONDITIONS))
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--workers", type=int, default=1)

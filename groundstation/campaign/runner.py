@@ -141,10 +141,49 @@ def _worker(
         done.put(None)
 
 
+def _collect(
+    st: CampaignState, done: queue.Queue[TrialResult | None], n_workers: int,
+    on_result: Callable[[TrialResult, CampaignState], None] | None,
+) -> None:
+    """Merge results as they come (by trial index) and rewrite the report after each."""
+    running = n_workers
+    while running:
+        try:
+            res = done.get(timeout=0.5)
+        except queue.Empty:
+            continue
+        if res is None:
+            running -= 1
+            continue
+        st.results[res.index] = res
+        write_report(st.report_path, st.report(complete=False))
+        if on_result:
+            on_result(res, st)
+
+
+def _stop_all(st: CampaignState, threads: list[threading.Thread], done: queue.Queue[TrialResult | None]) -> None:
+    """Ctrl-C/SIGTERM: kill every child at once, let the workers finish, keep what had finished."""
+    log.warning("interrupted: stopping every child and writing the partial report")
+    st.stop.set()
+    for p in st.pairs:
+        p.kill()
+    for t in threads:
+        t.join(10.0)
+    while True:
+        try:
+            res = done.get_nowait()
+        except queue.Empty:
+            return
+        if res is not None:
+            st.results[res.index] = res
+
+
 def run_campaign(
     cfg: CampaignConfig, report_path: Path, on_result: Callable[[TrialResult, CampaignState], None] | None = None
 ) -> dict[str, Any]:
-    """Run the whole campaign; returns the final report (also written to ``report_path``)."""
+    """Run the whole campaign; returns the final report (also written to ``report_path``).
+
+    Raises KeyboardInterrupt (after writing the partial report) when interrupted."""
     from groundstation.campaign.plots import plot_campaign
 
     out_dir = Path(cfg.out_dir).resolve()
@@ -166,34 +205,10 @@ def run_campaign(
     try:
         for t in threads:
             t.start()
-        running = len(threads)
-        while running:
-            try:
-                res = done.get(timeout=0.5)
-            except queue.Empty:
-                continue
-            if res is None:
-                running -= 1
-                continue
-            st.results[res.index] = res
-            write_report(report_path, st.report(complete=False))
-            if on_result:
-                on_result(res, st)
+        _collect(st, done, len(threads), on_result)
     except KeyboardInterrupt:
         interrupted = True
-        log.warning("interrupted: stopping every child and writing the partial report")
-        st.stop.set()
-        for p in st.pairs:
-            p.kill()
-        for t in threads:
-            t.join(10.0)
-        while True:  # trials that finished while we were stopping still count
-            try:
-                res = done.get_nowait()
-            except queue.Empty:
-                break
-            if res is not None:
-                st.results[res.index] = res
+        _stop_all(st, threads, done)
     finally:
         if old_term is not None:
             signal.signal(signal.SIGTERM, old_term)
