@@ -1,6 +1,7 @@
 # GUAM Lift+Cruise vehicle model and baseline controller (sitl/vehicle/config.py has bounds and units).
 # GUAM's airframe figures are fixed in sitl/vehicle/params.py; only tunables live here.
 dt_s: 0.005                      # physics + controller step, s (200 Hz)
+integrator: rk4                  # rk4 | rk2 (Heun: half the cost, for batched analyses)
 home_altitude_msl_m: 0.0         # ISA altitude of the local origin, m
 actuators:
   rotor_time_constant_s: 0.08    # first-order rotor-speed lag, s

@@ -9,6 +9,7 @@ Every field has a default, bounds and a unit; unknown keys and out-of-range valu
 from __future__ import annotations
 
 import math
+from enum import StrEnum
 from pathlib import Path
 from typing import Any
 
@@ -17,6 +18,11 @@ from pydantic import Field, model_validator
 from msgs.config import FrozenConfig, load_config
 
 DEFAULT_CONFIG_PATH = Path(__file__).resolve().parents[2] / "configs" / "vehicle.yaml"
+
+
+class Integrator(StrEnum):
+    RK4 = "rk4"  # classic fourth order: 4 load evaluations per step
+    RK2 = "rk2"  # Heun: 2 evaluations, for fast batched analyses
 
 
 class ActuatorConfig(FrozenConfig):
@@ -154,6 +160,7 @@ class VehicleConfig(FrozenConfig):
     """The whole vehicle config: one section per subsystem."""
 
     dt_s: float = Field(0.005, gt=0.0, le=0.02, description="physics and controller step (200 Hz), s")
+    integrator: Integrator = Field(Integrator.RK4, description="fixed-step Runge-Kutta scheme")
     home_altitude_msl_m: float = Field(
         0.0, ge=-400.0, le=5000.0, description="ISA altitude of the local origin, m"
     )

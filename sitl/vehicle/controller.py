@@ -23,7 +23,7 @@ from scipy.linalg import solve_continuous_are
 
 from sitl.vehicle.config import ControllerConfig, LimitsConfig
 from sitl.vehicle.dynamics import ActuatorCommand, VehicleState
-from sitl.vehicle.forces import quat_to_dcm
+from sitl.vehicle.forces import mat_vec, quat_to_dcm
 from sitl.vehicle.params import VehicleParams
 from sitl.vehicle.trim import N_INPUT, N_ROTOR, linearise, solve_trims
 
@@ -130,26 +130,29 @@ def quat_to_euler(q):
     return roll, pitch, yaw
 
 
-def _bracket(grid: np.ndarray, s):
-    """Lower index and fraction of ``s`` in ``grid`` (clipped to its ends)."""
-    g = jnp.asarray(grid, dtype=jnp.float32)
+def _hat_weights(grid: np.ndarray, s):
+    """Piecewise-linear interpolation weights of ``s`` on ``grid`` (clipped to its ends), shape (len(grid),)."""
+    g = np.asarray(grid, dtype=np.float64)
     s = jnp.clip(s, g[0], g[-1])
-    i = jnp.clip(jnp.searchsorted(g, s, side="right") - 1, 0, len(grid) - 2)
-    return i, (s - g[i]) / (g[i + 1] - g[i])
+    lo = np.concatenate([[g[0] - 1.0], g[:-1]])  # left neighbour (a dummy below the first node)
+    hi = np.concatenate([g[1:], [g[-1] + 1.0]])
+    rise = jnp.clip((s - lo) / (g - lo), 0.0, 1.0)
+    fall = jnp.clip((hi - s) / (hi - g), 0.0, 1.0)
+    return jnp.minimum(rise, fall)
 
 
-def _schedule(gains: Gains, fwd, down):
-    """Bilinear interpolation of gain matrix, trim actuators and trim attitude."""
-    i, a = _bracket(gains.speeds_m_s, fwd)
-    j, b = _bracket(gains.climbs_m_s, down)
-    tabs = [jnp.asarray(t, dtype=jnp.float32) for t in (gains.k, gains.u_trim, gains.att_trim)]
+def _scheduled_command(gains: Gains, w_fwd, w_down, dx):
+    """Scheduled ``u_trim - K dx``: trims bilinear in (forward, vertical) speed, gains linear in forward speed.
 
-    def lerp(t):
-        return (1 - a) * ((1 - b) * t[i, j] + b * t[i, j + 1]) + a * (
-            (1 - b) * t[i + 1, j] + b * t[i + 1, j + 1]
-        )
-
-    return tuple(lerp(t) for t in tabs)
+    One product ``[w_fwd (x) dx, w_fwd (x) w_down] @ [-K_stack; U_trim]`` with a constant table (no gather,
+    no per-step linear algebra). The gains are taken at the vertical-speed point nearest 0 (they vary
+    little with climb rate; the trims, which do, use both axes)."""
+    nf, nd, n_u, n_x = gains.k.shape
+    j0 = int(np.argmin(np.abs(gains.climbs_m_s)))
+    k_stack = -np.transpose(gains.k[:, j0], (0, 2, 1)).reshape(nf * n_x, n_u)  # rows (f, x), cols u
+    table = np.vstack([k_stack, gains.u_trim.reshape(nf * nd, n_u)]).astype(np.float32)
+    w2 = (w_fwd[:, None] * w_down[None, :]).reshape(-1)
+    return jnp.concatenate([(w_fwd[:, None] * dx[None, :]).reshape(-1), w2]) @ table
 
 
 def _velocity_demand(lim: LimitsConfig, ref: Reference, x_pos, v_ned, v_cmd_prev, dt):
@@ -189,13 +192,15 @@ def control(
 ) -> tuple[ActuatorCommand, ControllerState]:
     """One controller update (zero-order hold over the physics step)."""
     roll, pitch, yaw = quat_to_euler(x.quat_wxyz)
-    v_ned = quat_to_dcm(x.quat_wxyz) @ x.vel_body_m_s
+    v_ned = mat_vec(quat_to_dcm(x.quat_wxyz), x.vel_body_m_s)
     v_cmd = _velocity_demand(lim, ref, x.pos_ned_m, v_ned, cs.vel_cmd_ned_m_s, dt)
     c, s = jnp.cos(yaw), jnp.sin(yaw)
     to_heading = jnp.array([[c, s, 0.0], [-s, c, 0.0], [0.0, 0.0, 1.0]])
-    v_err = to_heading @ (v_ned - v_cmd)
-    v_cmd_h = to_heading @ v_cmd
-    k, u_trim, att_trim = _schedule(gains, v_cmd_h[0], v_cmd_h[2])
+    v_err = mat_vec(to_heading, v_ned - v_cmd)
+    v_cmd_h = mat_vec(to_heading, v_cmd)
+    w_fwd = _hat_weights(gains.speeds_m_s, v_cmd_h[0])
+    w_down = _hat_weights(gains.climbs_m_s, v_cmd_h[2])
+    att_trim = (w_fwd[:, None] * w_down[None, :]).reshape(-1) @ np.asarray(gains.att_trim, np.float32).reshape(-1, 2)
     yaw_err = (
         jnp.clip(jnp.arctan2(jnp.sin(yaw - ref.yaw_rad), jnp.cos(yaw - ref.yaw_rad)), -0.5, 0.5)
         * ref.yaw_hold
@@ -207,7 +212,7 @@ def control(
     dx = jnp.concatenate(
         [v_err, rate_err, jnp.array([roll - att_trim[0], pitch - att_trim[1], yaw_err]), cs.integ]
     )
-    u = u_trim - k @ dx
+    u = _scheduled_command(gains, w_fwd, w_down, dx)
     on = ref.motors_on > 0.5
     integ = jnp.clip(cs.integ + dt * jnp.concatenate([v_err, yaw_err[None]]), -integ_limit, integ_limit)
     cmd = ActuatorCommand(

@@ -11,7 +11,8 @@ from typing import NamedTuple
 import jax
 import jax.numpy as jnp
 
-from sitl.vehicle.forces import quat_to_dcm, total_loads
+from sitl.vehicle.config import Integrator
+from sitl.vehicle.forces import mat_vec, quat_to_dcm, total_loads
 from sitl.vehicle.params import VehicleParams
 
 
@@ -39,7 +40,7 @@ def rigid_body_rates(p: VehicleParams, x: VehicleState, force_b, moment_b):
     v, w = x.vel_body_m_s, x.omega_body_rad_s
     g_body = dcm[2] * p.gravity_m_s2  # dcm.T @ [0, 0, g]
     v_dot = force_b / p.mass_kg + g_body - jnp.cross(w, v)
-    w_dot = p.inertia_inv @ (moment_b - jnp.cross(w, p.inertia_kgm2 @ w))
+    w_dot = mat_vec(p.inertia_inv, moment_b - jnp.cross(w, mat_vec(p.inertia_kgm2, w)))
     q0, q1, q2, q3 = x.quat_wxyz
     wx, wy, wz = w
     q_dot = 0.5 * jnp.array(
@@ -50,7 +51,7 @@ def rigid_body_rates(p: VehicleParams, x: VehicleState, force_b, moment_b):
             q0 * wz + q1 * wy - q2 * wx,
         ]
     )
-    return dcm @ v, v_dot, q_dot, w_dot
+    return mat_vec(dcm, v), v_dot, q_dot, w_dot
 
 
 def derivative(p: VehicleParams, x: VehicleState, cmd: ActuatorCommand, wind_ned) -> VehicleState:
@@ -77,14 +78,19 @@ def _axpy(a, dx: VehicleState, x: VehicleState) -> VehicleState:
 
 
 def step(p: VehicleParams, x: VehicleState, cmd: ActuatorCommand, wind_ned, dt: float) -> VehicleState:
-    """One classic fourth-order Runge-Kutta step of ``dt`` seconds; the quaternion is renormalised."""
+    """One fixed Runge-Kutta step of ``dt`` seconds (classic RK4, or Heun's RK2 if configured, which
+    halves the cost); the quaternion is renormalised."""
     k1 = derivative(p, x, cmd, wind_ned)
-    k2 = derivative(p, _axpy(0.5 * dt, k1, x), cmd, wind_ned)
-    k3 = derivative(p, _axpy(0.5 * dt, k2, x), cmd, wind_ned)
-    k4 = derivative(p, _axpy(dt, k3, x), cmd, wind_ned)
-    incr = jax.tree_util.tree_map(lambda a, b, c, d: (a + 2 * b + 2 * c + d) * (dt / 6.0), k1, k2, k3, k4)
+    if p.integrator == Integrator.RK2:
+        k2 = derivative(p, _axpy(dt, k1, x), cmd, wind_ned)
+        incr = jax.tree_util.tree_map(lambda a, b: (a + b) * (dt / 2.0), k1, k2)
+    else:
+        k2 = derivative(p, _axpy(0.5 * dt, k1, x), cmd, wind_ned)
+        k3 = derivative(p, _axpy(0.5 * dt, k2, x), cmd, wind_ned)
+        k4 = derivative(p, _axpy(dt, k3, x), cmd, wind_ned)
+        incr = jax.tree_util.tree_map(lambda a, b, c, d: (a + 2 * b + 2 * c + d) * (dt / 6.0), k1, k2, k3, k4)
     out = jax.tree_util.tree_map(jnp.add, x, incr)
-    q = out.quat_wxyz / jnp.sqrt(jnp.sum(out.quat_wxyz**2))
+    q = out.quat_wxyz * jax.lax.rsqrt(jnp.sum(out.quat_wxyz**2))
     return out._replace(quat_wxyz=q, rotor_rad_s=jnp.clip(out.rotor_rad_s, 0.0, p.rotor_max_rad_s))
 
 

@@ -122,6 +122,12 @@ class VehicleParams(NamedTuple):
     inertia_inv: np.ndarray  # (3, 3)
     gravity_m_s2: float
     rotor_pos_m: np.ndarray  # (9, 3)
+    rotor_in: np.ndarray  # (6, 9) [v_air, omega] -> axial inflow at each hub
+    rotor_out: np.ndarray  # (18, 6) [thrust, reaction torque] -> [force, moment]
+    panel_in: np.ndarray  # (6, 10) [v_air, omega] -> [chordwise, normal] flow at each panel
+    panel_out: np.ndarray  # (10, 6) [chord force, normal force] -> [force, moment]
+    gear_in: np.ndarray  # (6, 12) [v_body, omega] -> body velocity of each gear point (x4, y4, z4)
+    gear_out: np.ndarray  # (12, 6) body force components at the points (x4, y4, z4) -> [force, moment]
     rotor_axis: np.ndarray  # (9, 3) unit thrust directions
     rotor_spin: np.ndarray  # (9,) +-1 spin sense about the thrust axis
     rotor_diameter_m: np.ndarray  # (9,)
@@ -141,6 +147,20 @@ class VehicleParams(NamedTuple):
     wind_steady_ned: np.ndarray  # (3,)
     turb_sigma_m_s: float
     turb_min_length_m: float
+    integrator: str  # config.Integrator
+
+
+def _load_maps(pos: np.ndarray, dirs: list[np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
+    """Linear maps of point loads: [v, omega] -> flow along each direction at each point, and
+    force magnitudes along those directions -> total [force, moment] about the CG.
+
+    Precomputed so that, batched, these are matrix products with constants instead of many tiny ops."""
+    cols_in, rows_out = [], []
+    for d in dirs:
+        for r, e in zip(pos, d, strict=True):
+            cols_in.append(np.concatenate([e, np.cross(r, e)]))  # (v + w x r).e = v.e + w.(r x e)
+            rows_out.append(np.concatenate([e, np.cross(r, e)]))
+    return np.array(cols_in).T, np.array(rows_out)
 
 
 def make_params(cfg: VehicleConfig) -> VehicleParams:
@@ -151,16 +171,28 @@ def make_params(cfg: VehicleConfig) -> VehicleParams:
     gear = np.array(
         [[sx * g.half_base_m, sy * g.half_track_m, g.height_m] for sx in (1, -1) for sy in (-1, 1)]
     )
+    axes, panel = _rotor_axes(), _panels()
+    rotor_in, rotor_out = _load_maps(rotor_pos, [axes])
+    reaction = np.hstack([np.zeros((9, 3)), axes])  # a torque along the axis: moment only
+    panel_in, panel_out = _load_maps(panel["pos"], [panel["chord"], panel["normal"]])
+    unit = [np.tile(np.eye(3)[a], (4, 1)) for a in range(3)]
+    gear_in, gear_out = _load_maps(gear, unit)
     return VehicleParams(
         mass_kg=float(MASS_KG),
         inertia_kgm2=INERTIA_KGM2,
         inertia_inv=np.linalg.inv(INERTIA_KGM2),
         gravity_m_s2=float(G0_M_S2),
         rotor_pos_m=rotor_pos,
-        rotor_axis=_rotor_axes(),
+        rotor_in=rotor_in,
+        rotor_out=np.vstack([rotor_out, reaction]),
+        panel_in=panel_in,
+        panel_out=panel_out,
+        gear_in=gear_in,
+        gear_out=gear_out,
+        rotor_axis=axes,
         rotor_spin=np.append(_LIFT_SPIN, _PUSHER_SPIN),
         rotor_diameter_m=np.array([LIFT_ROTOR_DIAMETER_M] * 8 + [PUSHER_DIAMETER_M]),
-        panel=_panels(),
+        panel=panel,
         fuselage_cda_m2=np.array([0.6, 6.0, 8.0]),
         gear_pos_m=gear,
         gear_k=g.stiffness_n_m,
@@ -176,4 +208,5 @@ def make_params(cfg: VehicleConfig) -> VehicleParams:
         wind_steady_ned=np.array(cfg.wind.steady_ned_m_s),
         turb_sigma_m_s=cfg.wind.turbulence_sigma_m_s,
         turb_min_length_m=cfg.wind.min_length_scale_m,
+        integrator=cfg.integrator,
     )

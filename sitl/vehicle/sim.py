@@ -25,7 +25,7 @@ from sitl.vehicle.config import VehicleConfig, load_vehicle_config
 from sitl.vehicle.controller import ControllerState, Gains, Reference
 from sitl.vehicle.dynamics import VehicleState, specific_force_body, step
 from sitl.vehicle.environment import WindState, advance_wind, init_wind
-from sitl.vehicle.forces import quat_to_dcm
+from sitl.vehicle.forces import mat_t_vec, quat_to_dcm
 from sitl.vehicle.params import VehicleParams, make_params
 from sitl.vehicle.trim import euler_to_quat
 
@@ -98,7 +98,7 @@ def sim_step(p: VehicleParams, gains: Gains, cfg: VehicleConfig, s: SimState, re
     dt = cfg.dt_s
     x = s.vehicle
     height = -x.pos_ned_m[2]
-    airspeed = jnp.sqrt(jnp.sum((x.vel_body_m_s - quat_to_dcm(x.quat_wxyz).T @ s.wind_ned_m_s) ** 2) + 1e-6)
+    airspeed = jnp.sqrt(jnp.sum((x.vel_body_m_s - mat_t_vec(quat_to_dcm(x.quat_wxyz), s.wind_ned_m_s)) ** 2) + 1e-6)
     wind_state, wind_ned = advance_wind(p, s.wind, height, airspeed, dt)
     cmd, ctrl_state = ctl.control(gains, cfg.limits, cfg.controller.integrator_limit, x, s.ctrl, ref, dt)
     x_next = step(p, x, cmd, wind_ned, dt)
@@ -171,7 +171,7 @@ class VehicleSim:
     def _observe_impl(self, s: SimState):
         x = s.vehicle
         dcm = quat_to_dcm(x.quat_wxyz)
-        gear_down = x.pos_ned_m[2] + self.params.gear_pos_m @ dcm[2]
+        gear_down = x.pos_ned_m[2] + jnp.sum(self.params.gear_pos_m * dcm[2][None, :], axis=1)
         return dict(
             vel_ned=dcm @ x.vel_body_m_s,
             euler=jnp.stack(ctl.quat_to_euler(x.quat_wxyz)),

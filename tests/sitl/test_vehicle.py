@@ -114,7 +114,7 @@ def test_grad_of_final_altitude_wrt_command_is_finite_and_physical(sim):
         ref = Reference.velocity(jnp.array([0.0, 0.0, 1.0]) * vz, yaw=0.0)
         return sim._advance_impl(state, ref, CHUNK).vehicle.pos_ned_m[2]
 
-    g = jax.grad(final_down)(jnp.float32(0.5))
+    g = jax.jit(jax.grad(final_down))(jnp.float32(0.5))  # jitted: compiled once, persistent cache
     assert np.isfinite(float(g))
     assert 0.05 < float(g) < 1.0  # asking to sink faster ends lower, by less than 1 s x command
 
