@@ -9,6 +9,7 @@ which is exact for the square cameras used here and only stretches the receptive
 
 from __future__ import annotations
 
+import copy
 import hashlib
 import json
 import logging
@@ -27,6 +28,7 @@ from companion.perception.model import HelipadNet, cell_centres, decode_boxes, f
 log = logging.getLogger(__name__)
 
 CHECKPOINT_FORMAT = "helipad-detector/1"
+ARCH_FIELDS = ("input_size_px", "widths", "neck_channels")
 ENSEMBLE_MANIFEST = "ensemble.json"
 
 
@@ -81,8 +83,8 @@ def load_checkpoint(path: str | Path) -> tuple[HelipadNet, DetectorConfig, dict]
 class Detector:
     """One network. ``detect`` is safe to call from one worker thread (a lock serialises calls anyway)."""
 
-    def __init__(self, model: HelipadNet, cfg: DetectorConfig, meta: dict | None = None) -> None:
-        self.model = model.eval()
+    def __init__(self, model: HelipadNet | None, cfg: DetectorConfig, meta: dict | None = None) -> None:
+        self.model = model.eval() if model is not None else None
         self.cfg = cfg
         self.meta = meta or {}
         self._centres, self._strides = cell_centres(cfg.input_size_px)
@@ -90,8 +92,13 @@ class Detector:
 
     def with_config(self, **changes: object) -> Detector:
         """The same weights with changed inference settings (thresholds, threads)."""
-        cfg = DetectorConfig.model_validate({**self.cfg.model_dump(), **changes})
-        return Detector(self.model, cfg, self.meta)
+        bad = [k for k in changes if k in ARCH_FIELDS or k not in DetectorConfig.model_fields]
+        if bad:
+            raise ValueError(f"cannot override {bad} (allowed: inference fields of DetectorConfig)")
+        new = copy.copy(self)
+        new.cfg = DetectorConfig.model_validate({**self.cfg.model_dump(), **changes})
+        new._lock = threading.Lock()
+        return new
 
     def preprocess(self, image_bgr: np.ndarray) -> torch.Tensor:
         _check_image(image_bgr)
@@ -104,7 +111,7 @@ class Detector:
         """Boxes (K,4) in input-image px and scores (K,) after NMS, best first."""
         x = self.preprocess(image_bgr)
         with self._lock, torch.inference_mode():
-            raw = flatten_outputs(self.model(x))[0]
+            raw = self._forward(x)[0]
         h, w = image_bgr.shape[:2]
         return self._postprocess(raw, conf_threshold, w, h)
 
@@ -115,8 +122,12 @@ class Detector:
             raise ValueError(f"raw_candidates_batch: need uint8 (B,{s},{s},3), got {images_bgr.dtype} {images_bgr.shape}")
         x = torch.from_numpy(np.ascontiguousarray(images_bgr[..., ::-1])).permute(0, 3, 1, 2).float().div_(255.0)
         with self._lock, torch.inference_mode():
-            raw = flatten_outputs(self.model(x))
+            raw = self._forward(x)
         return [self._postprocess(r, conf_threshold, s, s) for r in raw]
+
+    def _forward(self, x: torch.Tensor) -> torch.Tensor:
+        """(B,3,S,S) in [0,1] RGB -> raw (B,N,5); the ONNX runtime detector replaces only this."""
+        return flatten_outputs(self.model(x))
 
     def _postprocess(self, raw: torch.Tensor, conf_threshold: float | None, w: int, h: int) -> tuple[np.ndarray, np.ndarray]:
         thr = self.cfg.conf_threshold if conf_threshold is None else conf_threshold
@@ -203,6 +214,11 @@ def load_detector(path: str | Path, overrides: dict | None = None) -> Detector |
     from the config (process-wide: the companion runs one detector; training code never calls this).
     """
     p = Path(path)
+    if p.suffix == ".onnx":
+        from companion.perception.onnx_runtime import load_onnx_detector
+
+        det = load_onnx_detector(p)
+        return det.with_config(**overrides) if overrides else det
     if p.is_dir():
         manifest = p / ENSEMBLE_MANIFEST
         if not manifest.is_file():
@@ -217,15 +233,7 @@ def load_detector(path: str | Path, overrides: dict | None = None) -> Detector |
     return det
 
 
-_ARCH_FIELDS = ("input_size_px", "widths", "neck_channels")
-
-
 def _single(path: Path, overrides: dict | None) -> Detector:
     model, cfg, meta = load_checkpoint(path)
     det = Detector(model, cfg, meta)
-    if overrides:
-        bad = [k for k in overrides if k in _ARCH_FIELDS or k not in DetectorConfig.model_fields]
-        if bad:
-            raise ValueError(f"load_detector: cannot override {bad} (allowed: inference fields of DetectorConfig)")
-        det = det.with_config(**overrides)
-    return det
+    return det.with_config(**overrides) if overrides else det
