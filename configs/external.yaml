@@ -7,6 +7,8 @@ pose_port: null              # the camera server listens here; this station forw
 zenoh_port: null
 start_ned_m: [10.0, 0.0, -30.0]
 yaw_deg: 0.0
+trials: 1                    # landings in a row; each one takes off again from where the last landed
+starts: null                 # or a box like configs/campaign.yaml's starts: each trial's start drawn (seed)
 pad_offset_ned_m: [0.0, 0.0, 0.0]
 condition: day
 seed: 0

@@ -40,6 +40,7 @@ def build_parser() -> argparse.ArgumentParser:
         "--start-ned", nargs=3, type=float, metavar=("N", "E", "D"), help="start relative to the pad, m"
     )
     ap.add_argument("--yaw-deg", type=float)
+    ap.add_argument("--trials", type=int, help="landings in a row (default 1)")
     ap.add_argument(
         "--pad-offset-ned", nargs=3, type=float, metavar=("N", "E", "D"), help="pad in local NED, m"
     )
@@ -68,7 +69,7 @@ def main(argv: list[str] | None = None) -> int:
         "pose_port": args.pose_port, "zenoh_port": args.zenoh_port, "start_ned_m": tup(args.start_ned),
         "yaw_deg": args.yaw_deg, "pad_offset_ned_m": tup(args.pad_offset_ned), "condition": args.condition,
         "seed": args.seed, "model": args.model, "companion_config": args.companion_config,
-        "scoring.rest_height_m": args.rest_height_m,
+        "scoring.rest_height_m": args.rest_height_m, "trials": args.trials,
     }  # fmt: skip
     try:
         cfg = load_external_config(args.config, overrides)
@@ -101,4 +102,6 @@ def main(argv: list[str] | None = None) -> int:
         else f"{rep['final_error_xy_m']:.2f} m xy, {rep['final_error_z_m']:+.2f} m z"
     )
     print(f"{rep['outcome']}: success={rep['success']} error {err}; report: {report}")
-    return 0 if rep["success"] else 3
+    if len(rep["trials"]) > 1:
+        print(f"{len(rep['trials'])} trials: success rate {rep['success_rate']:.2f}, 95% CI {rep['ci95']}")
+    return 0 if rep["success_rate"] == 1.0 else 3

@@ -11,7 +11,7 @@ from pathlib import Path
 
 from pydantic import Field
 
-from groundstation.campaign.config import ScoringConfig
+from groundstation.campaign.config import ScoringConfig, StartConfig
 from msgs.config import FrozenConfig, load_config
 
 REPO_ROOT = Path(__file__).resolve().parents[2]
@@ -55,9 +55,11 @@ class ExternalConfig(FrozenConfig):
         (10.0, 0.0, -30.0), description="start relative to the pad, m"
     )
     yaw_deg: float = Field(0.0, ge=-360.0, le=360.0, description="heading at the start, deg")
+    trials: int = Field(1, ge=1, le=1000, description="landings in a row (a campaign against the vehicle)")
+    starts: StartConfig | None = Field(None, description="draw each trial's start from this box (seeded)")
     pad_offset_ned_m: tuple[float, float, float] = Field((0.0, 0.0, 0.0), description="pad in local NED, m")
     condition: str = Field("day", description="camera condition preset")
-    seed: int = Field(0, ge=0, description="camera noise seed")
+    seed: int = Field(0, ge=0, description="camera noise seed, and the seed of drawn starts")
     model: str = Field("models/helipad.pt", description="detector checkpoint for the companion")
     companion_config: str | None = Field(None, description="companion YAML (default configs/companion.yaml)")
     land_timeout_s: float = Field(

@@ -23,7 +23,8 @@ import numpy as np
 import yaml
 
 from groundstation.campaign.link import LinkError, VehicleLink
-from groundstation.campaign.scoring import final_error, is_success, tilt_deg
+from groundstation.campaign.scoring import final_error, is_success, tilt_deg, wilson_interval
+from groundstation.campaign.starts import trial_starts
 from groundstation.external.config import POSE_BASE_PORT, ExternalConfig
 from groundstation.external.fly import fly_to, take_off
 from groundstation.external.gcs import GcsError, GcsLink
@@ -128,44 +129,67 @@ def _monitor(vlink: VehicleLink, cfg: ExternalConfig, children: list[Child], sto
     return "interrupted", last, None
 
 
+def _starts(cfg: ExternalConfig) -> list[tuple[tuple[float, float, float], float]]:
+    """(start relative to the pad, yaw_deg) per trial: the fixed start, or drawn from ``cfg.starts``."""
+    if cfg.starts is None:
+        return [(cfg.start_ned_m, cfg.yaw_deg)] * cfg.trials
+    return [(t.start_ned_m, t.yaw_deg) for t in trial_starts(cfg.seed, cfg.trials, cfg.starts)]
+
+
+def _landing(link, vlink, cfg, children, start, yaw_deg, first: bool, stop) -> dict[str, Any]:
+    """One trial: (take off,) fly to the start, hand over, land, score."""
+    target = tuple(float(a + b) for a, b in zip(cfg.pad_offset_ned_m, start, strict=True))
+    take_off(link, cfg.positioning, stop)
+    positioning_s = fly_to(link, target, np.deg2rad(yaw_deg), cfg.positioning, stop)
+    if first:  # later trials find the companion DONE; a new 'land' restarts it from there
+        _wait_phase(vlink, CompanionPhase.HOLD, children[1], cfg.ready_timeout_s)
+    vlink.drain_truth()
+    _command_land(vlink, cfg.ready_timeout_s)
+    t_land_wall = time.monotonic()
+    outcome, last, reason = _monitor(vlink, cfg, children, stop)
+    time.sleep(0.3)  # the companion's next status (10 Hz) reports the end of its mission
+    phase = vlink.status.phase.value if vlink.status else None
+    err = None if last is None else final_error(last.pos_ned_m, last.pad_ned_m, cfg.scoring)
+    return {
+        "success": outcome == "landed" and err is not None and is_success(err, cfg.scoring),
+        "outcome": outcome, "reason": reason, "companion_phase": phase,
+        "final_error_xy_m": None if err is None else err.xy_m, "final_error_z_m": None if err is None else err.z_m,
+        "final_pos_ned_m": None if last is None else list(last.pos_ned_m), "start_ned_m": list(start),
+        "yaw_deg": yaw_deg, "positioning_wall_s": positioning_s, "landing_wall_s": time.monotonic() - t_land_wall,
+    }  # fmt: skip
+
+
 def run_external(cfg: ExternalConfig, out: Path, stop: threading.Event) -> dict[str, Any]:
-    """Position, land, score; every child is stopped and the link closed on the way out."""
+    """Position, land, score (``cfg.trials`` times); the children are stopped and the link closed on the way
+    out. The report's top-level trial fields are those of the first trial; ``trials`` lists them all."""
     out.mkdir(parents=True, exist_ok=True)
     ep = Endpoints(cfg)
-    target = tuple(float(a + b) for a, b in zip(cfg.pad_offset_ned_m, cfg.start_ned_m, strict=True))
     link = GcsLink(ep.gcs_url, ("127.0.0.1", ep.pose_port))
     children: list[Child] = []
     vlink = None
+    trials: list[dict[str, Any]] = []
     wall0 = time.monotonic()
     try:
         children.append(_camera_child(cfg, ep, out))
         children.append(_companion_child(cfg, ep, out))  # boots (torch, model) while the vehicle climbs
         children[0].wait_ready("CAMERA READY", cfg.ready_timeout_s)
         vlink = VehicleLink(Keys.for_instance(cfg.instance), ep.zenoh_endpoint, cfg.command_timeout_s)
-        take_off(link, cfg.positioning, stop)
-        positioning_s = fly_to(link, target, np.deg2rad(cfg.yaw_deg), cfg.positioning, stop)
-        _wait_phase(vlink, CompanionPhase.HOLD, children[1], cfg.ready_timeout_s)
-        vlink.drain_truth()
-        _command_land(vlink, cfg.ready_timeout_s)
-        t_land_wall = time.monotonic()
-        outcome, last, reason = _monitor(vlink, cfg, children, stop)
-        time.sleep(0.3)  # the companion's next status (10 Hz) reports the end of its mission
-        phase = vlink.status.phase.value if vlink.status else None
+        for i, (start, yaw) in enumerate(_starts(cfg)):
+            trials.append(_landing(link, vlink, cfg, children, start, yaw, i == 0, stop))
+            log.info("trial %d: %s", i, trials[-1]["outcome"])
+            if stop.is_set() or trials[-1]["outcome"] not in ("landed",):
+                break  # a vehicle that did not land (or a dead child) cannot start the next trial
     finally:
         for c in reversed(children):
             c.stop()
         if vlink is not None:
             vlink.close()
         link.close()
-    err = None if last is None else final_error(last.pos_ned_m, last.pad_ned_m, cfg.scoring)
-    success = outcome == "landed" and err is not None and is_success(err, cfg.scoring)
+    n_ok = sum(t["success"] for t in trials)
     return {
-        "success": success, "outcome": outcome, "reason": reason, "companion_phase": phase,
-        "final_error_xy_m": None if err is None else err.xy_m, "final_error_z_m": None if err is None else err.z_m,
-        "final_pos_ned_m": None if last is None else list(last.pos_ned_m),
-        "start_ned_m": list(cfg.start_ned_m), "positioning_wall_s": positioning_s,
-        "landing_wall_s": time.monotonic() - t_land_wall, "wall_time_s": time.monotonic() - wall0,
-        "condition": cfg.condition, "model": cfg.model, "gcs_link": dict(link.counts),
+        **trials[0], "trials": trials, "success_rate": n_ok / len(trials), "ci95": wilson_interval(n_ok, len(trials)),
+        "wall_time_s": time.monotonic() - wall0, "condition": cfg.condition, "model": cfg.model,
+        "gcs_link": dict(link.counts),
     }  # fmt: skip
 
 
