@@ -83,8 +83,13 @@ def main(argv: list[str] | None = None) -> int:
         print(f"sitl: error: start-up failed: {type(exc).__name__}: {exc}", file=sys.stderr)
         return 1
     stop = threading.Event()
+
+    def _on_signal(*_) -> None:
+        stop.set()
+        proc.gate.interrupt()
+
     for sig in (signal.SIGTERM, signal.SIGINT):
-        signal.signal(sig, lambda *_: stop.set())
+        signal.signal(sig, _on_signal)
     try:
         endpoint.start()
         if proc.camera_on:

@@ -39,6 +39,11 @@ class LockstepGate:
         self._newest: OffboardSetpoint | None = None
         self.dropped_frames = 0
         self.acked_frames = 0
+        self.interrupted = False  # set on shutdown: a held frame must not delay the exit
+
+    def interrupt(self) -> None:
+        """End any wait now (safe from a signal handler: a plain flag, polled every 0.1 s)."""
+        self.interrupted = True
 
     def push_ack(self, ack: FrameAck) -> None:
         with self._cond:
@@ -69,10 +74,12 @@ class LockstepGate:
                     if self._newest is not None and setpoint_matches(ack, self._newest):
                         return self._done(seq, ack, self._newest, True)
                 left = deadline - time.monotonic()
+                if self.interrupted:
+                    return GateResult(ack, None, False)
                 if left <= 0:
                     self.dropped_frames += 1
                     return GateResult(ack, self._newest, False)
-                self._cond.wait(left)
+                self._cond.wait(min(left, 0.1))
 
     def _done(self, seq: int, ack: FrameAck, sp: OffboardSetpoint | None, matched: bool) -> GateResult:
         self.acked_frames += 1

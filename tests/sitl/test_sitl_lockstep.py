@@ -79,12 +79,13 @@ def _fly_scripted(seed: str, tmp: Path) -> dict:
             wall_s = time.monotonic() - t0
             assert not client.errors, client.errors
             last_t_s = client.stamps_us[-1] * 1e-6
-            final = link.wait_truth(lambda t: t.t_s >= last_t_s, 10.0)
+            link.wait_truth(lambda t: t.t_s >= last_t_s, 10.0)
         finally:
             sub.undeclare()
             conn.close()
             link.close()
     truth = [(t.t_s, t.pos_ned_m, t.vel_ned_m_s) for t in link.truths if t.t_s <= last_t_s]
+    final = max((t for t in link.truths if t.t_s <= last_t_s), key=lambda t: t.t_s)
     frames = json.loads(stats.read_text())["frames"]
     return {"frames": frames, "stamps_us": client.stamps_us, "telemetry_before_frame": client.telemetry_before_frame,
             "final_pos": final.pos_ned_m, "mode": final.mode, "wall_s": wall_s, "truth": truth}  # fmt: skip

@@ -75,3 +75,12 @@ def test_body_frame_echo_must_match_a_body_setpoint():
         FrameAck(4, 400_000, setpoint_seq=4, vel_ned_m_s=(1.0, 0.0, 0.0), yawspeed_deg_s=0.0, body_frame=True)
     )
     assert gate.wait(4, timeout_s=1.0).matched
+
+
+def test_interrupt_ends_a_wait_without_counting_a_drop():
+    gate = LockstepGate()
+    t = later(0.2, gate.interrupt)
+    t0 = time.monotonic()
+    r = gate.wait(1, timeout_s=20.0)
+    t.join()
+    assert time.monotonic() - t0 < 1.0 and not r.matched and gate.dropped_frames == 0
