@@ -199,7 +199,7 @@ class SitlProcess:
         )
         if lockstep and self.endpoint is not None:
             self.endpoint.send_now(to_snapshot(self.obs, self.t_s, self.autopilot), FRAME_TELEMETRY)
-        if not self.camera.submit(job, wait=lockstep):
+        if not self.camera.submit(job, wait=lockstep or not handshake):  # the first frame: wait for it
             return
         self.frame_seq += 1
         if lockstep and handshake:
