@@ -71,6 +71,7 @@ def main(argv: list[str] | None = None) -> int:
     args = ap.parse_args(argv)
     logging.basicConfig(level=logging.WARNING)
     sim = VehicleSim()
+    cpu0, wall0 = time.process_time(), time.perf_counter()
     scale = 0.2 if args.quick else 1.0
     single = bench_single(sim, chunk=200, n_chunks=max(1, int(25 * scale)))
     batched = {}
@@ -78,15 +79,24 @@ def main(argv: list[str] | None = None) -> int:
         steps = max(10, int(scale * {1: 2000, 100: 400, 1000: 100, 10000: 20}[n]))
         batched[n] = bench_batched(sim, n, steps)
         print(f"batched {n:>6} vehicles: {batched[n]:>12,.0f} vehicle-steps/s  ({batched[n] / single:.1f}x single)")
+    fast = VehicleSim(overrides={"integrator": "rk2"})
+    batched_rk2 = bench_batched(fast, 1000, max(10, int(scale * 100)))
+    print(f"batched   1000 vehicles, rk2: {batched_rk2:>12,.0f} vehicle-steps/s")
     print(f"single vehicle: {single:,.0f} steps/s ({single / 200:.0f}x real time at 200 Hz; target {SINGLE_TARGET:,.0f})")
     print(f"batched 1000: {batched[1000]:,.0f} vehicle-steps/s (target {BATCH_TARGET:,.0f})")
+    cpu_share = (time.process_time() - cpu0) / (time.perf_counter() - wall0)
+    print(f"this process got {cpu_share:.2f} CPU-seconds per wall second (machine load: {os.getloadavg()[0]:.1f})")
     report = {
         "single_steps_per_s": single,
         "batched_vehicle_steps_per_s": batched[1000],
         "batched_by_n": {str(k): v for k, v in batched.items()},
+        "batched_vehicle_steps_per_s_rk2": batched_rk2,
         "realtime_factor_single": single / 200.0,
         "dtype": "float32",
+        "integrator": sim.config.integrator.value,
+        "cpu_seconds_per_wall_second": cpu_share,
         "cpu_count": os.cpu_count(),
+        "load_average_1min": os.getloadavg()[0],
         "single_target_met": single >= SINGLE_TARGET,
         "batched_target_met": batched[1000] >= BATCH_TARGET,
     }

@@ -8,9 +8,12 @@ rates, roll/pitch about trim and heading error, plus integrators of the velocity
 Simplified relative to GUAM: GUAM's LQR outputs virtual accelerations that a weighted pseudo-inverse maps
 to the effectors. Here the LQR is designed directly on the 14 effectors (9 rotor speeds, 5 surfaces)
 with an effector weight matrix R, which is the optimal weighted allocation for the linear model and
-needs no per-step linear algebra. Gains and trims are designed at a grid of (forward, vertical) speeds
-and interpolated bilinearly on the *commanded* speeds. The tilt limit is enforced through the
-acceleration limit of the velocity demand (config checks accel <= g tan(tilt)), not by a hard clip.
+needs no per-step linear algebra. Trims and gains are designed at a grid of (forward, vertical) speeds;
+the trims (attitude, effectors) are interpolated bilinearly on the *commanded* speeds, the gains linearly
+on commanded forward speed only (the level-flight column: across +-3 m/s climb the gain matrices differ
+by 1-2 % at hover and <= 16 % at 40 m/s, and one constant product keeps the batched step cheap).
+The tilt limit is enforced through the acceleration limit of the velocity demand (the config checks
+accel <= g tan(tilt)), not by a hard clip. Motors off: effectors zero, integrators reset.
 """
 
 from __future__ import annotations
@@ -144,15 +147,14 @@ def _hat_weights(grid: np.ndarray, s):
 def _scheduled_command(gains: Gains, w_fwd, w_down, dx):
     """Scheduled ``u_trim - K dx``: trims bilinear in (forward, vertical) speed, gains linear in forward speed.
 
-    One product ``[w_fwd (x) dx, w_fwd (x) w_down] @ [-K_stack; U_trim]`` with a constant table (no gather,
-    no per-step linear algebra). The gains are taken at the vertical-speed point nearest 0 (they vary
-    little with climb rate; the trims, which do, use both axes)."""
+    The gain matrix is interpolated as one product of the weights with a constant table (batched: a dense
+    (batch, nf) x (nf, 14*13) product, no gather and no per-step linear algebra). The gains are taken at the
+    vertical-speed point nearest 0 (they vary little with climb rate; the trims, which do, use both axes)."""
     nf, nd, n_u, n_x = gains.k.shape
     j0 = int(np.argmin(np.abs(gains.climbs_m_s)))
-    k_stack = -np.transpose(gains.k[:, j0], (0, 2, 1)).reshape(nf * n_x, n_u)  # rows (f, x), cols u
-    table = np.vstack([k_stack, gains.u_trim.reshape(nf * nd, n_u)]).astype(np.float32)
+    k = (w_fwd @ np.asarray(gains.k[:, j0], np.float32).reshape(nf, n_u * n_x)).reshape(n_u, n_x)
     w2 = (w_fwd[:, None] * w_down[None, :]).reshape(-1)
-    return jnp.concatenate([(w_fwd[:, None] * dx[None, :]).reshape(-1), w2]) @ table
+    return w2 @ np.asarray(gains.u_trim, np.float32).reshape(nf * nd, n_u) - mat_vec(k, dx)
 
 
 def _velocity_demand(lim: LimitsConfig, ref: Reference, x_pos, v_ned, v_cmd_prev, dt):

@@ -3,7 +3,8 @@
 The SITL calls ``advance(state, ref, n_steps)`` (a jitted ``lax.scan``); analyses batch the same step
 with ``jax.vmap`` (see ``step_fn``). Designed gains are cached on disk keyed by a hash of the config and
 the model sources, and JAX's persistent compilation cache is enabled, so a fresh process starts fast.
-Numbers are float32 (JAX's default): measured fast enough and accurate to well under a millimetre here.
+Numbers are float32 (JAX's default, faster than float64 on CPU); time is kept as an int32 step count so
+it does not drift, and the hover-hold test (< 0.1 m in 30 s) passes with metres of margin over rounding.
 """
 
 from __future__ import annotations
