@@ -14,37 +14,45 @@ from __future__ import annotations
 import argparse
 import json
 import logging
+import os
+import sys
 import time
 from pathlib import Path
 
-import numpy as np
-import torch
+# run as a script, this folder would come first on sys.path and its companion.py would shadow the package
+sys.path[0] = str(Path(__file__).resolve().parents[1])
 
-from companion.perception import HelipadNet, load_detector
-from companion.perception.model import cell_centres, flatten_outputs
-from groundstation.dataset.synth import generate_tile
-from groundstation.perception.augment import augment, sample_rng
-from groundstation.perception.data import load_split
-from groundstation.perception.loss import assign_targets, detection_loss
-from groundstation.perception.make_model import DEFAULT_N_TILES, REPO, ensure_synth
-from groundstation.perception.sitl_frames import evaluate_on_sitl_frames
-from groundstation.perception.train import evaluate_split, load_train_config
+import numpy as np  # noqa: E402
+import torch  # noqa: E402
+
+from companion.perception import HelipadNet, load_detector  # noqa: E402
+from companion.perception.model import cell_centres, flatten_outputs  # noqa: E402
+from groundstation.dataset.synth import generate_tile  # noqa: E402
+from groundstation.perception.augment import augment, sample_rng  # noqa: E402
+from groundstation.perception.data import load_split  # noqa: E402
+from groundstation.perception.loss import assign_targets, detection_loss  # noqa: E402
+from groundstation.perception.make_model import DEFAULT_N_TILES, REPO, ensure_synth  # noqa: E402
+from groundstation.perception.sitl_frames import evaluate_on_sitl_frames  # noqa: E402
+from groundstation.perception.train import evaluate_split, load_train_config  # noqa: E402
 
 LATENCY_TARGET_MS = 15.0
 CONDITIONS = ["day", "dusk", "night", "rain", "night_rain", "fog"]
 
 
-def latency_ms(det, threads: int, n: int = 60) -> tuple[float, float]:
+def latency_ms(det, threads: int, n: int = 60) -> tuple[float, float, float]:
+    """Wall p50, p99 and the mean process CPU time per call (all ms); CPU time is what load cannot inflate."""
     torch.set_num_threads(threads)
     img = generate_tile(123, 0)[0][96:544, 96:544].copy()  # a 448 x 448 frame
     for _ in range(5):
         det.detect(img)
     ts = []
+    cpu0 = time.process_time()
     for _ in range(n):
         t0 = time.perf_counter()
         det.detect(img)
         ts.append((time.perf_counter() - t0) * 1e3)
-    return float(np.percentile(ts, 50)), float(np.percentile(ts, 99))
+    cpu_ms = (time.process_time() - cpu0) * 1e3 / n
+    return float(np.percentile(ts, 50)), float(np.percentile(ts, 99)), cpu_ms
 
 
 def train_images_per_s(cfg, data, steps: int = 6) -> float:
@@ -81,28 +89,34 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--model", default=str(REPO / "models" / "helipad.pt"))
     ap.add_argument("--data", default=str(REPO / "out" / "make-model" / f"synth_n{DEFAULT_N_TILES}_s0"))
-    ap.add_argument("--sitl-frames-per-band", type=int, default=4, help="SITL frames per altitude band and condition")
+    ap.add_argument("--sitl-frames-per-band", type=int, default=4, help="SITL frames per altitude band and condition (0: skip)")
     ap.add_argument("--json", default=None)
     args = ap.parse_args()
     logging.basicConfig(level=logging.WARNING)
     det = load_detector(args.model)
-    p50_1, p99_1 = latency_ms(det, 1)
-    p50, p99 = latency_ms(det, 2)
+    load_1min = os.getloadavg()[0]
+    p50_1, p99_1, cpu_1 = latency_ms(det, 1)
+    p50, p99, cpu_2 = latency_ms(det, 2)
     ensure_synth(Path(args.data), DEFAULT_N_TILES, 0)
     tcfg = load_train_config()
     val = load_split(args.data, "val", det.cfg.input_size_px)
     acc = evaluate_split(det, val, tcfg.eval_conf_threshold, tcfg.pr_conf_threshold)
     ips = train_images_per_s(det.cfg, val)
     torch.set_num_threads(det.cfg.num_threads)
-    sitl = evaluate_on_sitl_frames(det, CONDITIONS, args.sitl_frames_per_band, seed=0)
+    sitl = {}
+    if args.sitl_frames_per_band > 0:
+        sitl = evaluate_on_sitl_frames(det, CONDITIONS, args.sitl_frames_per_band, seed=0)
     out = {"model": args.model, "input_size_px": det.cfg.input_size_px,
            "latency_ms_p50_2threads": p50, "latency_ms_p99_2threads": p99,
            "latency_ms_p50_1thread_baseline": p50_1, "latency_ms_p99_1thread_baseline": p99_1,
-           "speedup_2_vs_1_thread": p50_1 / p50, "latency_target_ms": LATENCY_TARGET_MS,
+           "speedup_2_vs_1_thread": p50_1 / p50, "cpu_ms_per_frame_1thread": cpu_1,
+           "cpu_ms_per_frame_2threads": cpu_2, "load_average_1min_at_start": load_1min, "cpu_count": os.cpu_count(), "latency_target_ms": LATENCY_TARGET_MS,
            "p50_over_target": p50 / LATENCY_TARGET_MS, "train_images_per_s_1thread": ips,
            "synthetic_val": {**acc, "n_images": len(val)}, "sitl_frames": sitl}
     print(f"latency p50 {p50:.1f} ms / p99 {p99:.1f} ms (2 threads); 1-thread baseline p50 {p50_1:.1f} ms "
           f"-> x{p50_1 / p50:.2f}; target {LATENCY_TARGET_MS:.0f} ms -> {p50 / LATENCY_TARGET_MS:.2f} of it")
+    print(f"CPU time per frame: {cpu_1:.1f} ms (1 thread), {cpu_2:.1f} ms (2 threads, summed); "
+          f"load average {load_1min:.1f} on {os.cpu_count()} cores when started")
     print(f"training {ips:.1f} images/s (1 thread, input {det.cfg.input_size_px} px)")
     print(f"synthetic val ({len(val)} images): mAP50 {acc['map50']:.3f}  mAP50-95 {acc['map50_95']:.3f}  "
           f"P {acc['precision']:.3f}  R {acc['recall']:.3f}")
