@@ -18,7 +18,9 @@ log = logging.getLogger(__name__)
 @dataclass(frozen=True)
 class FrameJob:
     seq: int
-    t_s: float
+    t_s: float  # sim time: the frame's stamp
+    scene_t_s: float  # time since the last reset: seeds the sensor noise and weather, so a trial's frames
+    # do not depend on how long the process ran before it
     pos_ned_m: np.ndarray
     quat_wxyz: np.ndarray
     vel_ned_m_s: np.ndarray
@@ -88,7 +90,13 @@ class CameraWorker:
 
     def _render(self, job: FrameJob) -> None:
         payload, header_json, pad_box = self.renderer.render_encode(
-            job.seq, job.t_s, job.pos_ned_m, job.quat_wxyz, job.vel_ned_m_s, job.omega_body_rad_s
+            job.seq,
+            job.t_s,
+            job.scene_t_s,
+            job.pos_ned_m,
+            job.quat_wxyz,
+            job.vel_ned_m_s,
+            job.omega_body_rad_s,
         )
         self._publish(payload, header_json)
         box = None if pad_box is None else tuple(float(x) for x in pad_box)

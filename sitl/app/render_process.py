@@ -58,8 +58,8 @@ def _serve(conn, spec: RenderSpec) -> None:
                 cam.set_condition(msg[1], msg[2])
                 conn.send(("ok", None))
             elif op == "render":
-                _, seq, t_s, pos, quat, vel, omega = msg
-                frame = cam.render(pos, quat, vel, omega, t_s)
+                _, seq, t_s, scene_t_s, pos, quat, vel, omega = msg
+                frame = cam.render(pos, quat, vel, omega, scene_t_s)
                 payload, header = cam.encode(frame, seq, int(round(t_s * 1e6)))
                 conn.send(("frame", (payload, header.encode(), frame.pad_box_px)))
         except Exception as exc:  # a bad request must not kill the renderer; the parent logs it
@@ -108,9 +108,11 @@ class RenderProcess:
     def set_condition(self, name: str, seed: int) -> None:
         self._ask(("condition", name, int(seed)))
 
-    def render_encode(self, seq: int, t_s: float, pos, quat, vel, omega) -> tuple[bytes, bytes, tuple | None]:
-        """(payload, header JSON, pad box or None) of the frame at this pose."""
-        return self._ask(("render", seq, t_s, list(map(float, pos)), list(map(float, quat)),
+    def render_encode(
+        self, seq: int, t_s: float, scene_t_s: float, pos, quat, vel, omega
+    ) -> tuple[bytes, bytes, tuple | None]:
+        """(payload, header JSON stamped ``t_s``, pad box or None) of the frame at this pose."""
+        return self._ask(("render", seq, t_s, scene_t_s, list(map(float, pos)), list(map(float, quat)),
                           list(map(float, vel)), list(map(float, omega))))  # fmt: skip
 
     def close(self) -> None:

@@ -98,6 +98,10 @@ class SitlProcess:
     # ---- scenario ------------------------------------------------------------------------------
     def _spawn(self, start_rel_ned_m: np.ndarray | None, yaw_rad: float, seed: int) -> None:
         """Hover at pad + start (armed, Hold), or disarmed on the pad when start is None."""
+        # The camera's frame grid and scene clock restart here (see FrameJob.scene_t_s), so a trial's
+        # frames are the same whatever sim time the reset came at.
+        self._spawn_step = self.steps
+        self._spawn_t_s = self.t_s
         if start_rel_ned_m is None:
             state = self.vehicle.ground_state(self.pad_ned_m, yaw_rad, seed)
         else:
@@ -192,6 +196,7 @@ class SitlProcess:
         job = FrameJob(
             self.frame_seq,
             self.t_s,
+            self.t_s - self._spawn_t_s,
             self.obs.pos_ned_m,
             self.obs.quat_wxyz,
             self.obs.vel_ned_m_s,
@@ -239,7 +244,7 @@ class SitlProcess:
                 continue
             if (
                 self.camera_on
-                and self.steps % self.steps_per_frame == 0
+                and (self.steps - self._spawn_step) % self.steps_per_frame == 0
                 and self._last_frame_step != self.steps
             ):
                 self._frame()
