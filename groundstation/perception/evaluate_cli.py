@@ -25,13 +25,28 @@ def evaluate_model(model: str, data: str, split: str = "val", config: str | None
 def main(argv: list[str]) -> int:
     p = argparse.ArgumentParser(prog="groundstation evaluate", description=__doc__)
     p.add_argument("--model", required=True, help="checkpoint (.pt) or ensemble directory")
-    p.add_argument("--data", required=True, help="YOLO dataset folder")
+    p.add_argument("--data", default=None, help="YOLO dataset folder (mAP, precision, recall)")
+    p.add_argument("--sitl", default=None, help="comma-separated SITL camera conditions to score frames of")
+    p.add_argument("--sitl-frames-per-band", type=int, default=6, help="SITL frames per altitude band")
+    p.add_argument("--seed", type=int, default=0, help="seed of the SITL poses and sensor noise")
     p.add_argument("--split", default="val", choices=("train", "val"))
     p.add_argument("--report", default=None, help="write the metrics JSON here")
     p.add_argument("--config", default=str(DEFAULT_TRAIN_CONFIG), help="training config (thresholds)")
     args = p.parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(levelname)s %(name)s: %(message)s")
-    report = evaluate_model(args.model, args.data, args.split, args.config)
+    if args.data is None and args.sitl is None:
+        p.error("give --data, --sitl or both")
+    report: dict = {"model": args.model}
+    if args.data is not None:
+        report = evaluate_model(args.model, args.data, args.split, args.config)
+        print(" ".join(f"{k}={report[k]:.4f}" for k in METRIC_KEYS))
+    if args.sitl is not None:
+        from groundstation.perception.sitl_frames import evaluate_on_sitl_frames
+
+        conditions = [c.strip() for c in args.sitl.split(",") if c.strip()]
+        sitl = evaluate_on_sitl_frames(load_detector(args.model), conditions, args.sitl_frames_per_band, args.seed)
+        report["sitl_frames"] = sitl
+        for cond, bands in sitl.items():
+            print(f"sitl {cond}: recall={bands['all']['recall']:.3f} mean_confidence={bands['all']['mean_confidence']:.3f}")
     write_report(report, args.report)
-    print(" ".join(f"{k}={report[k]:.4f}" for k in METRIC_KEYS))
     return 0
