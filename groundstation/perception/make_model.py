@@ -21,7 +21,7 @@ from groundstation.perception.train import load_train_config
 log = logging.getLogger(__name__)
 REPO = Path(__file__).resolve().parents[2]
 DEFAULT_N_TILES = 1500
-DEFAULT_EPOCHS = 12
+DEFAULT_EPOCHS = 24
 BASELINE_SCALE = 0.5  # YOLOv8 default `scale`
 BASELINE_BRIGHTNESS = 0.4  # YOLOv8 default `hsv_v`
 
