@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import shutil
 import subprocess
 import sys
 import tempfile
@@ -55,6 +56,10 @@ def main() -> int:
     args = ap.parse_args()
     with tempfile.TemporaryDirectory(prefix="bench_campaign_") as tmp:
         out = Path(args.out) if args.out else Path(tmp)
+        out.mkdir(parents=True, exist_ok=True)
+        pinned = out / "model.pt"  # both runs use the same bytes even if the shipped model is rebuilt meanwhile
+        shutil.copyfile(ROOT / args.model, pinned)
+        args.model = str(pinned)
         one = run_campaign(1, args, out)
         two = run_campaign(2, args, out)
     res = {
