@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import logging
 import queue
+import shutil
 import signal
 import threading
 import time
@@ -141,6 +142,22 @@ def _worker(
         done.put(None)
 
 
+def _pin_model(model: Path, out_dir: Path) -> str:
+    """Copy the checkpoint (file or ensemble folder) under ``out_dir``: every trial's fresh companion
+    then loads the same bytes, even if the source is rebuilt while the campaign runs."""
+    dest = out_dir / "model" / model.name
+    if dest.is_dir():
+        shutil.rmtree(dest)
+    elif dest.exists():
+        dest.unlink()
+    dest.parent.mkdir(parents=True, exist_ok=True)
+    if model.is_dir():
+        shutil.copytree(model, dest)
+    else:
+        shutil.copyfile(model, dest)
+    return str(dest)
+
+
 def _collect(
     st: CampaignState, done: queue.Queue[TrialResult | None], n_workers: int,
     on_result: Callable[[TrialResult, CampaignState], None] | None,
@@ -188,7 +205,7 @@ def run_campaign(
 
     out_dir = Path(cfg.out_dir).resolve()
     out_dir.mkdir(parents=True, exist_ok=True)
-    model = str(Path(cfg.model).resolve())
+    model = _pin_model(Path(cfg.model), out_dir)
     st = CampaignState(cfg, out_dir, report_path, file_sha256(model))
     write_report(report_path, st.report(complete=False))
     todo: queue.Queue[TrialStart] = queue.Queue()
