@@ -48,14 +48,16 @@ class TrialResult:
 
 
 def file_sha256(path: str | Path) -> str | None:
-    """SHA-256 of a file, or of a directory's files (names and contents, sorted); None if missing."""
+    """SHA-256 of a file (as ``sha256sum`` prints it), or of a directory's files (relative names and
+    contents, sorted); None if missing."""
     p = Path(path)
     if not p.exists():
         return None
+    if p.is_file():
+        return hashlib.sha256(p.read_bytes()).hexdigest()
     h = hashlib.sha256()
-    files = sorted(q for q in p.rglob("*") if q.is_file()) if p.is_dir() else [p]
-    for q in files:
-        h.update(str(q.relative_to(p) if p.is_dir() else q.name).encode())
+    for q in sorted(q for q in p.rglob("*") if q.is_file()):
+        h.update(str(q.relative_to(p)).encode())
         h.update(q.read_bytes())
     return h.hexdigest()
 
