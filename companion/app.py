@@ -14,6 +14,7 @@ import asyncio
 import json
 import logging
 import math
+import threading
 import time
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
@@ -42,6 +43,8 @@ from msgs.companion import CompanionOp
 from msgs.lockstep import as_f32
 
 log = logging.getLogger(__name__)
+
+COMMAND_APPLY_TIMEOUT_S = 5.0  # a frame loop this busy is a fault; the reply says so
 
 
 def endpoints(cfg: CompanionConfig) -> tuple[str, str, Keys, int]:
@@ -174,14 +177,27 @@ class Runtime:
     # --- commands and status -------------------------------------------------------------------------
 
     def _on_command(self, query: zenoh.Query, loop: asyncio.AbstractEventLoop) -> None:
-        """Zenoh thread: decode, hand the command to the loop, reply at once."""
+        """Zenoh thread: decode, have the loop apply the command, reply once the mission has taken it
+        (so a ground station that starts frames after the reply knows the next frame acts on it)."""
         try:
             cmd = CompanionCommand.decode(query.payload.to_bytes() if query.payload is not None else b"")
         except MessageError as exc:
             query.reply(query.key_expr, SimControlReply(ok=False, error=str(exc)).encode())
             return
-        loop.call_soon_threadsafe(self._apply_command, cmd)
-        reply = SimControlReply(ok=True, data={"op": cmd.op.value, "phase": self.mission.phase.value})
+        applied = threading.Event()
+
+        def apply() -> None:
+            try:
+                self._apply_command(cmd)
+            finally:
+                applied.set()
+
+        loop.call_soon_threadsafe(apply)
+        if not applied.wait(COMMAND_APPLY_TIMEOUT_S):
+            reply = SimControlReply(ok=False, error=f"{cmd.op.value}: the frame loop did not take it within "
+                                    f"{COMMAND_APPLY_TIMEOUT_S:.0f} s (it still will)")  # fmt: skip
+        else:
+            reply = SimControlReply(ok=True, data={"op": cmd.op.value, "phase": self.mission.phase.value})
         query.reply(query.key_expr, reply.encode())
 
     def _apply_command(self, cmd: CompanionCommand) -> None:

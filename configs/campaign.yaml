@@ -30,7 +30,6 @@ trial:
   hung_wall_s: 60.0        # over each such wall window sim time must advance by at least min_sim_rate x window
   min_sim_rate: 0.05
   control_timeout_s: 10.0
-  command_settle_s: 0.2
   align_period_s: 2.0      # reset on a multiple of the SITL frame/truth/telemetry periods: same schedule every trial
   ready_timeout_s: 180.0
 

@@ -58,9 +58,6 @@ class TrialConfig(FrozenConfig):
         0.05, gt=0.0, le=1.0, description="least sim seconds per wall second over that window, else hung"
     )
     control_timeout_s: float = Field(10.0, gt=0.0, le=600.0, description="wait for a sim/control or command reply, s")
-    command_settle_s: float = Field(
-        0.2, ge=0.0, le=10.0, description="wall wait after the companion's reply before frames flow, s"
-    )
     align_period_s: float = Field(
         2.0, ge=0.0, le=60.0, description="reset on a multiple of this sim time (0: off), s; "
         "a common multiple of the SITL's frame, truth and telemetry periods",

@@ -78,9 +78,11 @@ def fresh_companion(pair: Pair, start: TrialStart, condition: str, cfg: Campaign
     and runs with the vehicle reset hovering (armed, Hold) from its first status on, so that MAVSDK
     sees live telemetry and the companion settles in Hold instead of taking off.
     """
-    pair.stop_companion()
-    _camera(pair, False)
+    # Pause first, while the old companion still acknowledges frames: a lockstep SITL holding a frame
+    # for a companion that is gone would only hear the pause after its ack timeout.
     _control(pair, SimControlRequest(op=SimOp.PAUSE))
+    _camera(pair, False)
+    pair.stop_companion()
     _reset(pair, start, condition)
     pair.launch_companion()
     assert pair.companion is not None
@@ -126,10 +128,9 @@ def prepare(pair: Pair, start: TrialStart, condition: str, cfg: CampaignConfig) 
     reset_t = _reset(pair, start, condition)
     pair.link.drain_truth()
     pair.wait_companion_ready(cfg.trial.ready_timeout_s)
-    rep = pair.link.companion_command(CompanionOp.LAND)
+    rep = pair.link.companion_command(CompanionOp.LAND)  # replies once the mission has taken it
     if not rep.ok:
         raise LinkError(f"companion refused 'land': {rep.error}")
-    time.sleep(cfg.trial.command_settle_s)  # the reply comes before the command reaches the mission
     _camera(pair, True)
     _control(pair, SimControlRequest(op=SimOp.RESUME))
     return reset_t

@@ -74,6 +74,7 @@ def build(cfg: SitlConfig, ports: InstancePorts, keys: Keys):
                 raise LaunchError(f"camera: {exc}") from None
         pad = camera.pad_ned_m if camera is not None else _pad_ned(cfg)
         proc = SitlProcess(cfg, vehicle, camera, zen, pad)
+        zen.on_control = proc.gate.control_arrived
     except BaseException as exc:
         for link in links.values():
             link.close()

@@ -2,7 +2,8 @@
 
 ``LockstepGate`` collects FrameAcks (Zenoh thread) and offboard setpoints (MAVLink thread); the sim loop,
 holding the physics at t_k after publishing frame k, calls ``wait(k, deadline)``: it returns once the ack
-for seq k has come *and* the newest setpoint equals the ack's echo, or at the deadline (a dropped frame).
+for seq k has come *and* the newest setpoint equals the ack's echo, or at the deadline (a dropped frame),
+or as soon as a sim-control request is queued (served before the physics steps on).
 MAVSDK re-sends the current setpoint on its own wall clock with identical values, so re-sends change
 nothing; a setpoint left over from frame k-1 does not match the echo for k and is never taken for fresh.
 """
@@ -22,6 +23,7 @@ class GateResult:
     ack: FrameAck | None  # None: no ack before the deadline (dropped frame)
     setpoint: OffboardSetpoint | None  # the setpoint to latch for [t_k, t_k+1), None for "none sent"
     matched: bool  # the setpoint equals the ack's echo (False also when the wait expired)
+    released: bool = False  # let go unacknowledged for a sim-control request (served before the next step)
 
 
 def setpoint_matches(ack: FrameAck, sp: OffboardSetpoint) -> bool:
@@ -40,10 +42,23 @@ class LockstepGate:
         self.dropped_frames = 0
         self.acked_frames = 0
         self.interrupted = False  # set on shutdown: a held frame must not delay the exit
+        self._control_pending = False
+        self.released_for_control = 0
 
     def interrupt(self) -> None:
         """End any wait now (safe from a signal handler: a plain flag, polled every 0.1 s)."""
         self.interrupted = True
+
+    def control_arrived(self) -> None:
+        """A sim-control request is queued: a held frame lets go, so that the request is served now
+        rather than after the ack timeout (a ground station pausing a SITL whose companion is gone)."""
+        with self._cond:
+            self._control_pending = True
+            self._cond.notify_all()
+
+    def control_served(self) -> None:
+        with self._cond:
+            self._control_pending = False
 
     def push_ack(self, ack: FrameAck) -> None:
         with self._cond:
@@ -76,6 +91,9 @@ class LockstepGate:
                 left = deadline - time.monotonic()
                 if self.interrupted:
                     return GateResult(ack, None, False)
+                if self._control_pending:
+                    self.released_for_control += 1
+                    return GateResult(ack, None, False, released=True)
                 if left <= 0:
                     self.dropped_frames += 1
                     return GateResult(ack, self._newest, False)

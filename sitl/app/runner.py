@@ -31,12 +31,17 @@ from sitl.mavlink.endpoint import MavlinkEndpoint
 
 log = logging.getLogger(__name__)
 
+# Sent just before each lockstep frame, after a heartbeat (mode and arming at t_k), with
+# ATTITUDE_QUATERNION last: a companion that waits for the attitude stamped at the frame's stamp
+# (companion/link.py pose_at) has then had all the others too (one UDP socket, handled in order),
+# so no frame is steered on the previous frame's range, position or mode.
 FRAME_TELEMETRY = (
     "LOCAL_POSITION_NED",
     "GLOBAL_POSITION_INT",
-    "ATTITUDE_QUATERNION",
-    "ATTITUDE",
     "DISTANCE_SENSOR",
+    "EXTENDED_SYS_STATE",
+    "ATTITUDE",
+    "ATTITUDE_QUATERNION",
 )
 MAX_LAG_S = 0.25  # realtime: further behind the wall clock than this, re-anchor instead of racing
 
@@ -142,6 +147,7 @@ class SitlProcess:
         )
 
     def _control(self) -> None:
+        self.gate.control_served()  # before polling: a request queued after this releases the next hold
         polled = self.zenoh.poll_control()
         while polled is not None:
             query, req, err = polled
@@ -187,10 +193,11 @@ class SitlProcess:
         if self.steps % self.steps_per_truth == 0:
             self._publish_truth()
 
-    def _frame(self, handshake: bool = True) -> None:
+    def _frame(self, handshake: bool = True) -> bool:
         """Camera frame k at t_k. Lockstep: telemetry for t_k first, then the frame, then the handshake.
 
-        ``handshake=False`` publishes without waiting for an ack (the first frame, before READY)."""
+        ``handshake=False`` publishes without waiting for an ack (the first frame, before READY).
+        False when a sim-control request released the held frame: serve it before stepping on."""
         self._last_frame_step = self.steps
         lockstep = self.clock is ClockMode.LOCKSTEP
         job = FrameJob(
@@ -203,15 +210,19 @@ class SitlProcess:
             self.obs.omega_body_rad_s,
         )
         if lockstep and self.endpoint is not None:
-            self.endpoint.send_now(to_snapshot(self.obs, self.t_s, self.autopilot), FRAME_TELEMETRY)
+            snap = to_snapshot(self.obs, self.t_s, self.autopilot)
+            self.endpoint.send_now(snap, FRAME_TELEMETRY, heartbeat=True)
         if not self.camera.submit(job, wait=lockstep or not handshake):  # the first frame: wait for it
-            return
+            return True
         self.frame_seq += 1
         if lockstep and handshake:
             result = self.gate.wait(job.seq, self.cfg.clock.ack_timeout_s)
+            if result.released:
+                return False
             if result.setpoint is not None and (result.ack is None or result.ack.setpoint_seq is not None):
                 with self.lock:
                     self.autopilot.offboard_setpoint(result.setpoint, self.t_s)
+        return True
 
     def _publish_truth(self) -> None:
         o, ap = self.obs, self.autopilot
@@ -246,8 +257,9 @@ class SitlProcess:
                 self.camera_on
                 and (self.steps - self._spawn_step) % self.steps_per_frame == 0
                 and self._last_frame_step != self.steps
+                and not self._frame()
             ):
-                self._frame()
+                continue  # a control request let the held frame go: serve it before this step
             self._tick()
             self._after_step_budget()
             if time.monotonic() - last_stats >= self.cfg.stats_log_period_s:
@@ -301,6 +313,7 @@ class SitlProcess:
                 "dropped_busy": self.camera.dropped if self.camera else 0,
                 "lockstep_acked": self.gate.acked_frames,
                 "lockstep_dropped": self.gate.dropped_frames,
+                "lockstep_released_for_control": self.gate.released_for_control,
             },  # fmt: skip
         }
 

@@ -1,11 +1,12 @@
 """The SITL's Zenoh edge: a peer session listening on its port, truth/camera publishers, the sim-control
-queryable (polled by the sim loop, so a long reset never blocks Zenoh's threads) and the FrameAck
+queryable (queued, and served by the sim loop, so a long reset never blocks Zenoh's threads) and the FrameAck
 subscriber feeding the lockstep gate."""
 
 from __future__ import annotations
 
 import json
 import logging
+import queue
 from collections.abc import Callable
 
 import zenoh
@@ -45,7 +46,15 @@ class SitlZenoh:
         self._camera = self.session.declare_publisher(
             keys.camera_image, congestion_control=zenoh.CongestionControl.DROP, express=True
         )
-        self._control = self.session.declare_queryable(keys.sim_control)
+        self._pending: queue.SimpleQueue[zenoh.Query] = queue.SimpleQueue()
+        self.on_control: Callable[[], None] | None = None  # told at once (a held lockstep frame lets go)
+
+        def _query(q: zenoh.Query) -> None:
+            self._pending.put(q)
+            if self.on_control is not None:
+                self.on_control()
+
+        self._control = self.session.declare_queryable(keys.sim_control, _query)
         self.bad_acks = 0
 
         def _ack(sample: zenoh.Sample) -> None:
@@ -65,8 +74,9 @@ class SitlZenoh:
 
     def poll_control(self) -> tuple[zenoh.Query, SimControlRequest | None, str | None] | None:
         """The next pending control query with its decoded request (or the decode error), or None."""
-        q = self._control.try_recv()
-        if q is None:
+        try:
+            q = self._pending.get_nowait()
+        except queue.Empty:
             return None
         raw = q.payload.to_bytes() if q.payload is not None else b""
         try:

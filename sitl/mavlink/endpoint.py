@@ -163,9 +163,13 @@ class MavlinkEndpoint:
             for msg_name in self.schedules[name].due(snap.t_s):
                 link.send(telemetry.build(msg_name, link.mav, snap, self.home))
 
-    def send_now(self, snap: telemetry.Snapshot, names: tuple[str, ...]) -> None:
-        """Send ``names`` for ``snap`` on every link now (lockstep: the pose a frame was rendered from)."""
+    def send_now(self, snap: telemetry.Snapshot, names: tuple[str, ...], heartbeat: bool = False) -> None:
+        """Send ``names`` for ``snap`` on every link now (lockstep: the pose a frame was rendered from),
+        after a heartbeat with the mode and arming at ``snap`` if ``heartbeat``."""
         self._snapshot = snap
+        if heartbeat:
+            self._mode_armed = (snap.mode, snap.armed)
+            self.send_heartbeat()
         for link in self.links.values():
             for msg_name in names:
                 link.send(telemetry.build(msg_name, link.mav, snap, self.home))

@@ -15,6 +15,7 @@ from sitl.mavlink import client as mc
 from sitl.mavlink.client import C
 
 N_FRAMES = 50
+ORDERED = ("LOCAL_POSITION_NED", "DISTANCE_SENSOR", "ATTITUDE_QUATERNION")
 
 
 def _command_for(seq: int) -> tuple[float, float, float]:
@@ -30,13 +31,24 @@ class ScriptedCompanion:
         self.link, self.conn = link, conn
         self.last_pos_ms = -1
         self.stamps_us: list[int] = []
+        self.seqs: list[int] = []
+        self.order: list[tuple[str, int]] = []
+        self.attitude_last: list[bool] = []
         self.telemetry_before_frame: list[bool] = []
         self.errors: list[str] = []
         self.done = threading.Event()
 
     def _drain(self) -> None:
-        while (m := self.conn.recv_match(type="LOCAL_POSITION_NED", blocking=False)) is not None:
-            self.last_pos_ms = max(self.last_pos_ms, m.time_boot_ms)
+        while (m := self.conn.recv_match(blocking=False)) is not None:
+            if m.get_type() in ORDERED:
+                self.order.append((m.get_type(), m.time_boot_ms))
+            if m.get_type() == "LOCAL_POSITION_NED":
+                self.last_pos_ms = max(self.last_pos_ms, m.time_boot_ms)
+
+    def attitude_came_last(self, stamp_ms: int) -> bool:
+        """The frame's ATTITUDE_QUATERNION came after its range and position (the companion's marker)."""
+        last = {name: i for i, (name, ms) in enumerate(self.order) if ms == stamp_ms}
+        return all(last.get(n, -1) < last.get("ATTITUDE_QUATERNION", -1) for n in ORDERED[:-1])
 
     def on_frame(self, sample) -> None:
         try:
@@ -45,7 +57,9 @@ class ScriptedCompanion:
                 return  # frame 0 is published before READY, outside the handshake
             self._drain()
             self.stamps_us.append(hdr.stamp_us)
+            self.seqs.append(hdr.seq)
             self.telemetry_before_frame.append(self.last_pos_ms >= hdr.stamp_us // 1000)
+            self.attitude_last.append(self.attitude_came_last(hdr.stamp_us // 1000))
             vel = _command_for(hdr.seq)
             for _ in range(2):
                 mc.velocity_setpoint(self.conn, *vel)
@@ -88,6 +102,7 @@ def _fly_scripted(seed: str, tmp: Path) -> dict:
     final = max((t for t in link.truths if t.t_s <= last_t_s), key=lambda t: t.t_s)
     frames = json.loads(stats.read_text())["frames"]
     return {"frames": frames, "stamps_us": client.stamps_us, "telemetry_before_frame": client.telemetry_before_frame,
+            "seqs": client.seqs, "attitude_last": client.attitude_last,
             "final_pos": final.pos_ned_m, "mode": final.mode, "wall_s": wall_s, "truth": truth}  # fmt: skip
 
 
@@ -101,7 +116,11 @@ def test_every_frame_is_held_for_its_ack_and_preceded_by_its_telemetry(two_runs)
     a, _ = two_runs
     stamps = a["stamps_us"]
     assert [s2 - s1 for s1, s2 in zip(stamps, stamps[1:], strict=False)] == [100_000] * (len(stamps) - 1)
-    assert all(a["telemetry_before_frame"]), a["telemetry_before_frame"]
+    # Frame 1 may be held while this client connects: its telemetry then went out before the SITL knew
+    # the client's address. Every frame after the first one seen must come after its telemetry.
+    first_ok = a["telemetry_before_frame"][0] or a["seqs"][0] == 1
+    assert first_ok and all(a["telemetry_before_frame"][1:]), (a["seqs"][:3], a["telemetry_before_frame"])
+    assert all(a["attitude_last"][1:]), a["attitude_last"]
     # only frame 1 (published before the client subscribed) may have waited in vain
     assert a["frames"]["lockstep_dropped"] <= 1 and a["frames"]["lockstep_acked"] >= N_FRAMES, a["frames"]
     assert a["mode"] == "offboard"
