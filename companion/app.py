@@ -122,6 +122,8 @@ class Runtime:
         self._last_stamp_us: int | None = None
         self._last_tick = time.monotonic()
         self._last_frame_t = time.monotonic()
+        self._frames_after = -math.inf
+        self.frames_before_command = 0
 
     async def run(self) -> None:
         loop = asyncio.get_running_loop()
@@ -164,7 +166,8 @@ class Runtime:
         summary = self.latency.summary()
         src = getattr(self, "source", None)
         if src is not None:
-            summary.update(frames_received=src.stats.received, frames_dropped=src.stats.dropped)
+            summary.update(frames_received=src.stats.received, frames_dropped=src.stats.dropped,
+                           frames_before_command=self.frames_before_command)  # fmt: skip
         log.info("companion: stats %s", summary)
         if self.stats_path is not None:
             self.stats_path.write_text(json.dumps(summary, indent=2))
@@ -185,10 +188,12 @@ class Runtime:
             query.reply(query.key_expr, SimControlReply(ok=False, error=str(exc)).encode())
             return
         applied = threading.Event()
+        refused: list[str] = []
 
         def apply() -> None:
             try:
-                self._apply_command(cmd)
+                if (why := self._apply_command(cmd)) is not None:
+                    refused.append(why)
             finally:
                 applied.set()
 
@@ -196,18 +201,27 @@ class Runtime:
         if not applied.wait(COMMAND_APPLY_TIMEOUT_S):
             reply = SimControlReply(ok=False, error=f"{cmd.op.value}: the frame loop did not take it within "
                                     f"{COMMAND_APPLY_TIMEOUT_S:.0f} s (it still will)")  # fmt: skip
+        elif refused:
+            reply = SimControlReply(ok=False, error=f"{cmd.op.value} refused: {refused[0]}")
         else:
             reply = SimControlReply(ok=True, data={"op": cmd.op.value, "phase": self.mission.phase.value})
         query.reply(query.key_expr, reply.encode())
 
-    def _apply_command(self, cmd: CompanionCommand) -> None:
+    def _apply_command(self, cmd: CompanionCommand) -> str | None:
+        """Apply ``cmd`` (event loop); None if taken, else why not."""
         log.info("companion: command %s", cmd.op.value)
         if cmd.op is CompanionOp.LAND:
-            self.sort.reset()  # a new landing acquires afresh: no track carried over from before
+            if (why := self.mission.request_land()) is not None:
+                log.info("companion: land refused: %s", why)
+                return why
+            # a new landing starts afresh: no track, and the first frame's dt is nominal
+            self.sort.reset()
             self.selector.reset()
-            self.mission.request_land()
-        else:
-            self.mission.request_abort()
+            self._last_stamp_us = None
+            self._frames_after = time.monotonic()  # a frame that came before the command is not this landing's
+            return None
+        self.mission.request_abort()
+        return None
 
     async def _status_loop(self) -> None:
         period = 1.0 / self.cfg.status.rate_hz
@@ -226,12 +240,18 @@ class Runtime:
         while True:
             frame = await self.source.next_frame(tick_s)
             t_start = time.monotonic()
+            if frame is not None and frame.received_monotonic_s < self._frames_after:
+                self.frames_before_command += 1  # taken before the 'land' that started this landing
+                continue
             stale = t_start - self._last_frame_t >= self.cfg.camera.stale_after_s
             if frame is not None:
                 self._last_frame_t = t_start
             elif not stale and self.mission.phase not in IDLE_TICK_PHASES:
                 continue  # between frames: the last setpoint keeps streaming (MAVSDK re-sends it)
             perception = await self._perceive(frame)
+            if frame is not None and frame.received_monotonic_s < self._frames_after:
+                self.frames_before_command += 1  # a 'land' came while it was being looked at
+                continue
             view = self.link.telemetry.view(self.cfg.link.camera_above_range_zero_m)
             decision = self.mission.step(view, perception, self._dt_s(frame, t_start))
             sent = await self._execute(decision, view)

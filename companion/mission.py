@@ -102,10 +102,27 @@ class Mission:
 
     # --- commands (from the queryable) -------------------------------------------------------------
 
-    def request_land(self) -> None:
-        """Start (or restart, after DONE or ABORTED) a landing; ignored while one is touching down."""
-        if self.phase is not Phase.LAND:
-            self.land_requested = True
+    def request_land(self) -> str | None:
+        """Start a landing, or restart one from Hold; None if taken, else why not.
+
+        Taken in HOLD, ABORTED and DONE (acted on at the next step, once the vehicle is aloft and armed),
+        queued while waiting for link or health and while taking off, and taken in the offboard phases,
+        where the landing in progress starts over from HOLD with nothing carried over (a ground station
+        that resets the simulator reuses one companion for many trials). Refused while touching down."""
+        if self.phase is Phase.LAND:
+            return "touching down"
+        self.land_requested = True
+        self._abort_requested = False
+        self._t_seen = -math.inf
+        self._t_landed = math.inf
+        self._land_commanded = False
+        self._offboard_seen = False
+        self._retry_offboard_at = -math.inf
+        self._last_error = None
+        if self.phase in OFFBOARD_PHASES:
+            log.info("mission: %s -> hold (a new 'land' restarts the landing)", self.phase.value)
+            self.phase = Phase.HOLD
+        return None
 
     def request_abort(self) -> None:
         self._abort_requested = True
@@ -284,4 +301,5 @@ class Mission:
             self._land_commanded = False
             self._t_landed = math.inf
             self._go(Phase.HOLD, v.t_s)
+            return self._on_hold(v, p, dt_s)
         return Decision(self.phase)

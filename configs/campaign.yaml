@@ -43,12 +43,13 @@ processes:
   companion_config: null
   staging_ned_m: [0.0, 0.0, -30.0]
   no_camera: false
-  restart_companion_each_trial: true   # no companion state carries between trials (determinism)
+  restart_companion_each_trial: false  # one companion per pair; each 'land' restarts its landing afresh
   start_retries: 2          # a child that fails to start before its trial begins is retried (logged, counted)
   stop_timeout_s: 5.0
   companion_stop_grace_s: 1.0
   lockstep_sitl_overrides:  # lockstep only: merged into the SITL config (a derived YAML under out/configs/)
     clock.ack_timeout_s: 10.0
+    clock.physics_steps_per_tick: 5   # autopilot at 40 Hz over the 200 Hz physics: 3x the sim speed
   lockstep_companion_overrides:  # lockstep waits for the companion: wall-clock camera/pose timeouts only add noise
     camera.stale_after_s: 5.0
     link.pose_wait_s: 2.0

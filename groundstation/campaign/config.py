@@ -62,6 +62,9 @@ class TrialConfig(FrozenConfig):
         2.0, ge=0.0, le=60.0, description="reset on a multiple of this sim time (0: off), s; "
         "a common multiple of the SITL's frame, truth and telemetry periods",
     )
+    reuse_land_wait_s: float = Field(
+        5.0, gt=0.0, le=600.0, description="a reused companion refusing 'land' this long is replaced, wall s"
+    )
     ready_timeout_s: float = Field(180.0, gt=0.0, le=3600.0, description="wait for a started child to be ready, s")
     companion_ready_phases: tuple[str, ...] = Field(
         ("hold", "done", "aborted", "failsafe_hold"), description="companion phases in which it accepts 'land'"
@@ -86,8 +89,9 @@ class ProcessConfig(FrozenConfig):
     )
     no_camera: bool = Field(False, description="start the SITL without its camera (no vision landing possible)")
     restart_companion_each_trial: bool = Field(
-        True, description="start a fresh companion per trial: costs its start-up time, but no tracker or "
-        "controller state carries over, so a trial replays alike on any worker after any other trial",
+        False, description="start a fresh companion per trial (costs its start-up, 5-10 s); otherwise one "
+        "companion per pair restarts its landing on each 'land' with no tracker or controller state "
+        "carried over, so a trial replays alike either way (tests/e2e/test_campaign_determinism.py)",
     )
     start_retries: int = Field(
         2, ge=0, le=10, description="retries of a child start-up that fails before its trial begins"
@@ -97,7 +101,7 @@ class ProcessConfig(FrozenConfig):
         1.0, gt=0.0, le=60.0, description="companion: SIGTERM grace before SIGKILL, s (it is restarted per trial)"
     )
     lockstep_sitl_overrides: dict[str, Any] = Field(
-        default_factory=lambda: {"clock.ack_timeout_s": 10.0},
+        default_factory=lambda: {"clock.ack_timeout_s": 10.0, "clock.physics_steps_per_tick": 5},
         description="dotted fields merged into the SITL config for campaigns (a derived YAML under out/)",
     )
     lockstep_companion_overrides: dict[str, Any] = Field(

@@ -103,8 +103,46 @@ def _align(pair: Pair, period_s: float) -> None:
         _control(pair, SimControlRequest(op=SimOp.STEP, duration_s=gap_s))
 
 
+def _paused_reset(pair: Pair, start: TrialStart, condition: str, cfg: CampaignConfig) -> float | None:
+    """Pause, camera off, align, reset to the trial's start; the reset's sim time."""
+    assert pair.link is not None
+    _control(pair, SimControlRequest(op=SimOp.PAUSE))
+    _camera(pair, False)
+    if cfg.trial.align_period_s > 0:
+        _align(pair, cfg.trial.align_period_s)
+    reset_t = _reset(pair, start, condition)
+    pair.link.drain_truth()
+    return reset_t
+
+
+def _command_land(pair: Pair, cfg: CampaignConfig) -> bool:
+    """Command 'land' until the mission takes it (it replies once it has); False if it keeps refusing.
+
+    A fresh companion is first waited for in a phase that accepts 'land'; a reused one takes it in any
+    phase but the touchdown (the landing in progress restarts from Hold), which it is given
+    ``reuse_land_wait_s`` to leave."""
+    assert pair.link is not None
+    if cfg.processes.restart_companion_each_trial:
+        pair.wait_companion_ready(cfg.trial.ready_timeout_s)
+    deadline = time.monotonic() + cfg.trial.reuse_land_wait_s
+    while True:
+        rep = pair.link.companion_command(CompanionOp.LAND)
+        if rep.ok:
+            return True
+        dead = pair.dead_child()
+        if dead:
+            raise ChildError(dead)
+        if time.monotonic() > deadline:
+            log.warning("companion refused 'land': %s", rep.error)
+            return False
+        time.sleep(0.05)
+
+
 def prepare(pair: Pair, start: TrialStart, condition: str, cfg: CampaignConfig) -> float | None:
     """Pause with the camera off, align, reset to the start, command land, camera on, resume.
+
+    With one companion for all trials, it restarts its landing on the 'land'; one that will not is
+    replaced by a fresh one.
 
     The companion's frame loop acts on 'land' at its next frame; with the camera off until the
     command has been taken, that is the first frame of the trial in every run, whatever the timing.
@@ -121,16 +159,15 @@ def prepare(pair: Pair, start: TrialStart, condition: str, cfg: CampaignConfig) 
                     raise
                 pair.start_failures += 1
                 log.warning("trial %d: companion start failed (%s); retrying", start.index, exc)
-    _control(pair, SimControlRequest(op=SimOp.PAUSE))
-    _camera(pair, False)
-    if cfg.trial.align_period_s > 0:
-        _align(pair, cfg.trial.align_period_s)
-    reset_t = _reset(pair, start, condition)
-    pair.link.drain_truth()
-    pair.wait_companion_ready(cfg.trial.ready_timeout_s)
-    rep = pair.link.companion_command(CompanionOp.LAND)  # replies once the mission has taken it
-    if not rep.ok:
-        raise LinkError(f"companion refused 'land': {rep.error}")
+    reset_t = _paused_reset(pair, start, condition, cfg)
+    if not _command_land(pair, cfg):
+        if cfg.processes.restart_companion_each_trial:
+            raise LinkError("the companion refused 'land'")
+        log.warning("trial %d: the companion would not restart its landing; starting a fresh one", start.index)
+        fresh_companion(pair, start, condition, cfg)
+        reset_t = _paused_reset(pair, start, condition, cfg)
+        if not _command_land(pair, cfg):
+            raise LinkError("a fresh companion refused 'land'")
     _camera(pair, True)
     _control(pair, SimControlRequest(op=SimOp.RESUME))
     return reset_t

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import threading
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 
 from msgs.lockstep import FrameAck
@@ -35,14 +36,16 @@ def setpoint_matches(ack: FrameAck, sp: OffboardSetpoint) -> bool:
 
 
 class LockstepGate:
-    def __init__(self) -> None:
+    def __init__(self, control_pending: Callable[[], bool] | None = None) -> None:
+        """``control_pending``: whether a sim-control request is queued (the queue itself, so that a
+        request served before its notification arrives does not release the next frame)."""
+        self.control_pending = control_pending
         self._cond = threading.Condition()
         self._acks: dict[int, FrameAck] = {}
         self._newest: OffboardSetpoint | None = None
         self.dropped_frames = 0
         self.acked_frames = 0
         self.interrupted = False  # set on shutdown: a held frame must not delay the exit
-        self._control_pending = False
         self.released_for_control = 0
 
     def interrupt(self) -> None:
@@ -50,15 +53,10 @@ class LockstepGate:
         self.interrupted = True
 
     def control_arrived(self) -> None:
-        """A sim-control request is queued: a held frame lets go, so that the request is served now
+        """A sim-control request was queued: a held frame lets go, so that the request is served now
         rather than after the ack timeout (a ground station pausing a SITL whose companion is gone)."""
         with self._cond:
-            self._control_pending = True
             self._cond.notify_all()
-
-    def control_served(self) -> None:
-        with self._cond:
-            self._control_pending = False
 
     def push_ack(self, ack: FrameAck) -> None:
         with self._cond:
@@ -91,7 +89,7 @@ class LockstepGate:
                 left = deadline - time.monotonic()
                 if self.interrupted:
                     return GateResult(ack, None, False)
-                if self._control_pending:
+                if self.control_pending is not None and self.control_pending():
                     self.released_for_control += 1
                     return GateResult(ack, None, False, released=True)
                 if left <= 0:

@@ -55,7 +55,7 @@ class SitlProcess:
         self.pad_ned_m = np.array(pad_ned_m, dtype=float)
         self.lock = threading.RLock()
         self.autopilot = Autopilot(ParamStore(cfg.params))
-        self.gate = LockstepGate()
+        self.gate = LockstepGate(zenoh.control_pending)
         self.endpoint: MavlinkEndpoint | None = None
         self.camera = CameraWorker(camera, zenoh.publish_frame) if camera is not None else None
         self.camera_on = cfg.scenario.camera and camera is not None
@@ -107,6 +107,7 @@ class SitlProcess:
         # frames are the same whatever sim time the reset came at.
         self._spawn_step = self.steps
         self._spawn_t_s = self.t_s
+        self._last_frame_step = -1  # frame 0 of the new scene is due now, even if one went out at this step
         if start_rel_ned_m is None:
             state = self.vehicle.ground_state(self.pad_ned_m, yaw_rad, seed)
         else:
@@ -147,7 +148,6 @@ class SitlProcess:
         )
 
     def _control(self) -> None:
-        self.gate.control_served()  # before polling: a request queued after this releases the next hold
         polled = self.zenoh.poll_control()
         while polled is not None:
             query, req, err = polled
@@ -182,8 +182,7 @@ class SitlProcess:
     def _tick(self) -> None:
         with self.lock:
             target = self.autopilot.step(self._view)
-        self.state = self.vehicle.advance(self.state, to_reference(target), self.n_per_tick)
-        self.obs = self.vehicle.observe(self.state)
+        self.state, self.obs = self.vehicle.advance_observe(self.state, to_reference(target), self.n_per_tick)
         with self.lock:
             self.steps += self.n_per_tick
             self._view = to_view(self.obs, self.t_s)
@@ -288,7 +287,8 @@ class SitlProcess:
         """Compile advance/observe now (a throw-away step), so the first real tick keeps its period."""
         from sitl.vehicle import Reference
 
-        self.vehicle.observe(self.vehicle.advance(self.state, Reference.off(), self.n_per_tick))
+        self.vehicle.advance_observe(self.state, Reference.off(), self.n_per_tick)
+        self.vehicle.observe(self.state)
 
     # ---- reporting -----------------------------------------------------------------------------
     def stats(self) -> dict:

@@ -2,14 +2,20 @@
 
 from __future__ import annotations
 
+import numpy as np
+
 from sitl.autopilot import Autopilot, ControlTarget, VehicleView
 from sitl.mavlink.telemetry import Snapshot
 from sitl.vehicle import Observation, Reference
 
 
 def to_reference(t: ControlTarget) -> Reference:
-    return Reference.make(
-        t.vel_ned_m_s, t.pos_ned_m, t.pos_hold, t.yaw_rad, t.yaw_rate_rad_s, t.yaw_hold, t.motors_on
+    """Numpy float32 leaves, which the jitted ``advance`` takes as they are (``Reference.make`` builds
+    JAX arrays: seven dispatches, most of a tick's cost at 200 Hz)."""
+    f = lambda v: np.asarray(v, dtype=np.float32)  # noqa: E731
+    return Reference(
+        f(t.vel_ned_m_s), f(t.pos_ned_m), f(t.pos_hold), f(t.yaw_rad), f(t.yaw_rate_rad_s), f(t.yaw_hold),
+        f(t.motors_on),
     )
 
 

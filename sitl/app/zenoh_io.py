@@ -72,6 +72,9 @@ class SitlZenoh:
     def publish_frame(self, payload: bytes, header_json: bytes) -> None:
         self._camera.put(payload, attachment=header_json)
 
+    def control_pending(self) -> bool:
+        return not self._pending.empty()
+
     def poll_control(self) -> tuple[zenoh.Query, SimControlRequest | None, str | None] | None:
         """The next pending control query with its decoded request (or the decode error), or None."""
         try:

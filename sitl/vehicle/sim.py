@@ -71,6 +71,18 @@ class Observation:
     rotor_speed_rad_s: np.ndarray  # (9,)
 
 
+def _obs_slices() -> dict[str, slice]:
+    sizes = {"pos": 3, "vel_ned": 3, "vel_body": 3, "quat": 4, "euler": 3, "omega": 3, "f_spec": 3,
+             "gear_down_max": 1, "rotor": 9}  # fmt: skip
+    out, i = {}, 0
+    for k, n in sizes.items():
+        out[k], i = slice(i, i + n), i + n
+    return out
+
+
+OBS_SLICES = _obs_slices()  # then the bit-cast step index, last
+
+
 def _gains_path(cfg: VehicleConfig) -> Path:
     h = hashlib.sha256(cfg.model_dump_json().encode())
     here = Path(__file__).parent
@@ -117,6 +129,10 @@ class VehicleSim:
         self.dt_s = self.config.dt_s
         self._advance = jax.jit(self._advance_impl, static_argnums=2)
         self._observe = jax.jit(self._observe_impl)
+        self._advance_observe = jax.jit(
+            lambda s, ref, n: (lambda s2: (s2, self._observe_impl(s2)))(self._advance_impl(s, ref, n)),
+            static_argnums=2,
+        )
 
     @property
     def hover_rotor_speed_rad_s(self) -> np.ndarray:
@@ -134,6 +150,11 @@ class VehicleSim:
     def advance(self, state: SimState, ref: Reference, n_steps: int) -> SimState:
         """Advance ``n_steps`` physics steps of ``dt_s`` under a constant reference (jitted, n_steps static)."""
         return self._advance(state, ref, int(n_steps))
+
+    def advance_observe(self, state: SimState, ref: Reference, n_steps: int) -> tuple[SimState, Observation]:
+        """``advance`` then ``observe`` in one dispatch (the SITL's tick: half the per-call overhead)."""
+        new, flat = self._advance_observe(state, ref, int(n_steps))
+        return new, self._observation(np.asarray(flat))
 
     def _make_state(self, pos, yaw, seed, airborne: bool) -> SimState:
         j = int(np.argmin(np.abs(self.gains.climbs_m_s)))
@@ -169,31 +190,36 @@ class VehicleSim:
         pos[2] = -(g.height_m - deflection)
         return self._make_state(pos, yaw_rad, seed, airborne=False)
 
-    def _observe_impl(self, s: SimState):
+    def _observe_impl(self, s: SimState) -> jnp.ndarray:
+        """Everything ``observe`` reads, in one float32 vector (one device-to-host copy per call; the
+        step index rides bit-cast, so it stays exact); the layout is ``OBS_SLICES``."""
         x = s.vehicle
         dcm = quat_to_dcm(x.quat_wxyz)
         gear_down = x.pos_ned_m[2] + jnp.sum(self.params.gear_pos_m * dcm[2][None, :], axis=1)
-        return dict(
-            vel_ned=dcm @ x.vel_body_m_s,
-            euler=jnp.stack(ctl.quat_to_euler(x.quat_wxyz)),
-            f_spec=specific_force_body(self.params, x, s.wind_ned_m_s),
-            gear_down_max=jnp.max(gear_down),
-        )
+        parts = (
+            x.pos_ned_m, dcm @ x.vel_body_m_s, x.vel_body_m_s, x.quat_wxyz, jnp.stack(ctl.quat_to_euler(x.quat_wxyz)),
+            x.omega_body_rad_s, specific_force_body(self.params, x, s.wind_ned_m_s), jnp.max(gear_down)[None],
+            x.rotor_rad_s, jax.lax.bitcast_convert_type(s.step_index.astype(jnp.int32), jnp.float32)[None],
+        )  # fmt: skip
+        return jnp.concatenate([jnp.asarray(p, jnp.float32) for p in parts])
 
     def observe(self, state: SimState) -> Observation:
         """Numpy truth of ``state`` (one vehicle)."""
-        o = {k: np.asarray(v, dtype=float) for k, v in self._observe(state).items()}
-        x = state.vehicle
+        return self._observation(np.asarray(self._observe(state)))
+
+    def _observation(self, flat: np.ndarray) -> Observation:
+        o = {k: flat[sl].astype(float) for k, sl in OBS_SLICES.items()}
+        gear_down_max = float(o["gear_down_max"][0])
         return Observation(
-            t_s=int(state.step_index) * self.dt_s,
-            pos_ned_m=np.asarray(x.pos_ned_m, dtype=float),
+            t_s=int(flat[-1:].view(np.int32)[0]) * self.dt_s,
+            pos_ned_m=o["pos"],
             vel_ned_m_s=o["vel_ned"],
-            vel_body_m_s=np.asarray(x.vel_body_m_s, dtype=float),
-            quat_wxyz=np.asarray(x.quat_wxyz, dtype=float),
+            vel_body_m_s=o["vel_body"],
+            quat_wxyz=o["quat"],
             euler_rad=o["euler"],
-            omega_body_rad_s=np.asarray(x.omega_body_rad_s, dtype=float),
+            omega_body_rad_s=o["omega"],
             specific_force_body_m_s2=o["f_spec"],
-            on_ground=bool(o["gear_down_max"] > 0.0),
-            height_agl_m=float(-o["gear_down_max"]),
-            rotor_speed_rad_s=np.asarray(x.rotor_rad_s, dtype=float),
+            on_ground=gear_down_max > 0.0,
+            height_agl_m=-gear_down_max,
+            rotor_speed_rad_s=o["rotor"],
         )

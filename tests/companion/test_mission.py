@@ -179,7 +179,7 @@ def test_pad_lost_high_goes_back_to_acquire():
 def test_a_new_land_after_done_restarts_once_the_vehicle_is_aloft_again():
     m = mission()
     m.phase = Phase.LAND
-    m.request_land()  # ignored while touching down
+    assert m.request_land() == "touching down"  # refused while touching down
     m.step(view(0.0, [0, 0, -1.2], on_ground=True, armed=False, in_air=False), NOTHING, 0.1)
     assert m.phase is Phase.DONE and not m.land_requested
     m.request_land()
@@ -188,6 +188,32 @@ def test_a_new_land_after_done_restarts_once_the_vehicle_is_aloft_again():
         is Phase.DONE
     )
     pos = np.array([2.0, 1.0, -20.0])  # the simulator was reset: hovering, armed
-    assert m.step(view(2.0, pos), NOTHING, 0.1).phase is Phase.HOLD
-    d = m.step(view(2.1, pos), seen(pos), 0.1)
+    d = m.step(view(2.0, pos), NOTHING, 0.1)  # on its first step aloft, as a companion waiting in HOLD
     assert d.phase is Phase.ACQUIRE and d.actions == (Action.START_OFFBOARD,)
+
+
+def test_a_new_land_mid_landing_starts_over_as_a_fresh_companion_would():
+    """One companion for many trials: 'land' during a landing restarts it with nothing carried over."""
+    pos = np.array([3.0, -2.0, -30.0])
+    used = mission(lost_after_s=1.0, acquire_hold_s=2.0)
+    in_track(used, pos)
+    for i in range(30):  # lose the pad: back to acquire, then searching (climbing)
+        used.step(view(1.0 + 0.1 * i, pos, offboard=True), NOTHING, 0.1)
+    assert used.phase is Phase.ACQUIRE
+    fresh = mission(lost_after_s=1.0, acquire_hold_s=2.0)
+    fresh.step(view(9.0, pos), NOTHING, 0.1)
+    assert fresh.phase is Phase.HOLD
+    assert used.request_land() is None and used.phase is Phase.HOLD
+    assert fresh.request_land() is None
+    start = np.array([-4.0, 5.0, -40.0])  # the simulator was reset elsewhere
+    for i in range(40):
+        t, p = 10.0 + 0.1 * i, start + np.array([0.05 * i, 0.0, 0.0])
+        offboard = i > 0
+        da = used.step(view(t, p, offboard=offboard), seen(p) if i % 7 else NOTHING, 0.1)
+        db = fresh.step(view(t, p, offboard=offboard), seen(p) if i % 7 else NOTHING, 0.1)
+        assert (da.phase, da.actions, da.reason) == (db.phase, db.actions, db.reason), i
+        if db.vel_ned_m_s is None:
+            assert da.vel_ned_m_s is None
+        else:
+            np.testing.assert_array_equal(da.vel_ned_m_s, db.vel_ned_m_s)
+    assert fresh.phase is Phase.TRACK

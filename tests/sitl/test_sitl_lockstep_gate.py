@@ -87,12 +87,19 @@ def test_interrupt_ends_a_wait_without_counting_a_drop():
 
 
 def test_a_control_request_releases_a_held_frame_at_once():
-    gate = LockstepGate()  # a companion that is gone: no ack will come for frame 5
-    t = later(0.2, gate.control_arrived)
+    queued: list[str] = []
+    gate = LockstepGate(lambda: bool(queued))  # a companion that is gone: no ack will come for frame 5
+
+    def request():
+        queued.append("pause")
+        gate.control_arrived()
+
+    t = later(0.2, request)
     t0 = time.monotonic()
     r = gate.wait(5, timeout_s=20.0)
     t.join()
     assert time.monotonic() - t0 < 1.0 and r.released and r.setpoint is None
     assert gate.dropped_frames == 0 and gate.released_for_control == 1
-    gate.control_served()  # the sim loop served it: the next frame is held again, to its timeout
+    queued.clear()  # the sim loop served it; a late notification releases nothing
+    gate.control_arrived()
     assert not gate.wait(6, timeout_s=0.2).released and gate.dropped_frames == 1
