@@ -95,6 +95,10 @@ class ControlConfig(FrozenConfig):
     blind_final_max_height_m: float = Field(
         20.0, ge=0, le=200, description="target lost while aligned below this height -> final descent [m]"
     )
+    final_handover_height_m: float = Field(
+        20.0, ge=0, le=200, description="aligned at or below this height -> final descent on the pad "
+        "estimate, the detector no longer steering (0: only when the box overflows the frame) [m]",
+    )
     touchdown_range_m: float = Field(0.6, ge=0, le=20, description="rangefinder reading at touchdown [m]")
     pad_estimate_alpha: float = Field(0.3, gt=0, le=1, description="weight of a new pad position fix [-]")
     border_margin_px: float = Field(

@@ -2,7 +2,8 @@
 
     wait link -> wait health -> (arm + take off, if on the ground) -> hold
       -> on 'land' (or --auto-land): setpoint first, offboard start -> acquire -> track (descend in cone)
-      -> final (rangefinder) -> land (autopilot LAND) -> done
+      -> final (rangefinder, steering to the pad estimate from ``final_handover_height_m`` down or once
+         the pad overflows the frame) -> land (autopilot LAND) -> done
 
 Failsafes: target unseen -> stop and hold; unseen for ``lost_after_s`` -> back to acquire, which holds
 ``acquire_hold_s`` then climbs to reacquire (except below ``blind_final_max_height_m`` with the last
@@ -89,6 +90,7 @@ class Mission:
         self.controller = LandingController(control)
         self.touchdown_range_m = control.touchdown_range_m
         self.blind_final_max_height_m = control.blind_final_max_height_m
+        self.final_handover_height_m = control.final_handover_height_m
         self._last_error: BoxError | None = None
         self.phase = Phase.WAIT_LINK
         self.land_requested = mission.auto_land
@@ -268,10 +270,17 @@ class Mission:
         )
 
     def _track(self, v: VehicleView, err: BoxError, dt_s: float) -> Decision:
-        if err.overflow and err.aligned:
+        cmd = self.controller.track(err, dt_s, v.pos_ned_m)  # also folds this fix into the pad estimate
+        low = (
+            self.final_handover_height_m > 0
+            and v.height_m is not None
+            and v.height_m <= self.final_handover_height_m
+            and self.controller.pad_estimate_ned_m is not None
+        )
+        if err.aligned and (err.overflow or low):
             self._go(Phase.FINAL, v.t_s)
             return self._on_final(v, None, dt_s, err)  # type: ignore[arg-type]
-        return Decision(self.phase, vel_ned_m_s=self.controller.track(err, dt_s, v.pos_ned_m), error=err)
+        return Decision(self.phase, vel_ned_m_s=cmd, error=err)
 
     def _on_final(
         self, v: VehicleView, p: Perception | None, dt_s: float, err: BoxError | None = None

@@ -36,6 +36,7 @@ control:
   touchdown_speed_m_s: 0.5
   flare_range_m: 4.0
   blind_final_max_height_m: 20.0
+  final_handover_height_m: 20.0   # aligned this low: final descent on the pad estimate (the detector is weak nearer)
   pad_estimate_alpha: 0.3
 mission:
   auto_land: false

@@ -38,8 +38,8 @@ NOTHING = Perception(frame=True, camera_stale=False, intrinsics=K)
 STALE = Perception(frame=False, camera_stale=True)
 
 
-def mission(**kw):
-    return Mission(MissionConfig(**kw), ControlConfig())
+def mission(control: dict | None = None, **kw):
+    return Mission(MissionConfig(**kw), ControlConfig(**(control or {})))
 
 
 def test_happy_path_from_hover_to_done():
@@ -149,8 +149,23 @@ def test_abort_and_pilot_takeover():
     assert d.phase is Phase.ABORTED and "left offboard" in d.reason
 
 
+def test_aligned_below_the_handover_height_descends_on_the_estimate_not_the_detector():
+    m = mission(control={"final_handover_height_m": 20.0})
+    high = np.array([0.5, 0.3, -28.0])
+    in_track(m, high)
+    assert m.step(view(0.3, high, offboard=True), seen(high), 0.1).phase is Phase.TRACK  # above: tracking
+    low = np.array([0.5, 0.3, -19.5])
+    d = m.step(view(0.4, low, offboard=True, range_m=18.3), seen(low), 0.1)
+    assert d.phase is Phase.FINAL and d.vel_ned_m_s[2] > 0
+    wrong = np.array([4.0, -3.0, -18.0])  # a detector fooled this low would steer the vehicle away
+    for i in range(20):
+        d = m.step(view(0.5 + 0.1 * i, low, offboard=True, range_m=18.3), seen(wrong), 0.1)
+    assert d.phase is Phase.FINAL
+    assert d.vel_ned_m_s[0] < 0 and d.vel_ned_m_s[1] < 0  # still steering to the estimate made higher up
+
+
 def test_pad_lost_low_and_aligned_starts_the_final_descent_on_the_estimate():
-    m = mission(lost_after_s=1.0)
+    m = mission(control={"final_handover_height_m": 0.0}, lost_after_s=1.0)
     pos = np.array([0.5, 0.3, -15.0])  # below blind_final_max_height_m, nearly over the pad
     in_track(m, pos)
     t = 0.3
