@@ -32,6 +32,7 @@ from companion.config import ControlConfig, MissionConfig
 from companion.control import BoxError, Intrinsics, LandingController
 from companion.tracking import Track
 from msgs import CompanionPhase as Phase
+from msgs.lockstep import elapsed_s
 
 log = logging.getLogger(__name__)
 
@@ -189,7 +190,7 @@ class Mission:
         return Decision(self.phase)
 
     def _on_hold(self, v: VehicleView, p: Perception, dt_s: float) -> Decision:
-        ready = self.land_requested and not p.camera_stale and v.t_s >= self._retry_offboard_at
+        ready = self.land_requested and not p.camera_stale and elapsed_s(v.t_s, self._retry_offboard_at) >= 0
         if not ready:
             return Decision(self.phase, reason="waiting for the camera" if self.land_requested else None)
         self.controller.reset()
@@ -234,7 +235,7 @@ class Mission:
         if err is not None:
             self._go(Phase.TRACK, v.t_s)
             return self._track(v, err, dt_s)
-        searching = v.t_s - max(self._t_phase, self._t_seen) >= self.cfg.acquire_hold_s
+        searching = elapsed_s(v.t_s, max(self._t_phase, self._t_seen)) >= self.cfg.acquire_hold_s
         below_ceiling = v.height_m is None or v.height_m < self.cfg.max_search_height_m
         climb = self.cfg.search_climb_m_s if searching and below_ceiling else 0.0
         return Decision(
@@ -247,7 +248,7 @@ class Mission:
         err = self._measure(v, p)
         if err is not None:
             return self._track(v, err, dt_s)
-        if v.t_s - self._t_seen > self.cfg.lost_after_s:
+        if elapsed_s(v.t_s, self._t_seen) > self.cfg.lost_after_s:
             if self._blind_final_ok(v):
                 self._go(Phase.FINAL, v.t_s)
                 d = self._on_final(v, p, dt_s)
@@ -300,7 +301,7 @@ class Mission:
             self.land_requested = False
             self._go(Phase.DONE, v.t_s)
             return Decision(self.phase)
-        if v.on_ground and v.t_s - self._t_landed >= self.cfg.landed_disarm_wait_s:
+        if v.on_ground and elapsed_s(v.t_s, self._t_landed) >= self.cfg.landed_disarm_wait_s:
             self._t_landed = v.t_s  # retry the disarm after another wait
             return Decision(self.phase, (Action.DISARM,), reason="still armed after landing")
         return Decision(self.phase)

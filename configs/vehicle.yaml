@@ -26,7 +26,7 @@ limits:
   horizontal_speed_max_m_s: 40.0
   climb_speed_max_m_s: 4.0
   descent_speed_max_m_s: 3.0
-  horizontal_accel_max_m_s2: 2.0
+  horizontal_accel_max_m_s2: 3.0   # PX4 MPC_ACC_HOR default
   vertical_accel_max_m_s2: 2.0
   tilt_max_rad: 0.35
   position_gain_1_s: 0.8

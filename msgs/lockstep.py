@@ -30,6 +30,17 @@ import numpy as np
 from msgs import _json
 
 
+def elapsed_s(now_s: float, since_s: float) -> float:
+    """``now_s - since_s`` rounded to the microsecond, the resolution of every stamp on these links.
+
+    Times are large floats (seconds since boot, monotonic across resets), so the plain difference of
+    two instants a whole number of frames apart differs in its last bits with where the trial sits on
+    the clock (27.7 - 22.0 != 53.7 - 48.0), and a timer compared against a threshold of the same
+    whole number (lost after 1.0 s, disarm after 2.0 s) would fire one frame early or late depending
+    on it. Rounded, the same trial replays alike at any sim time."""
+    return round(now_s - since_s, 6)
+
+
 class ClockMode(StrEnum):
     REALTIME = "realtime"
     LOCKSTEP = "lockstep"

@@ -106,7 +106,6 @@ class SitlProcess:
         # The camera's frame grid and scene clock restart here (see FrameJob.scene_t_s), so a trial's
         # frames are the same whatever sim time the reset came at.
         self._spawn_step = self.steps
-        self._spawn_t_s = self.t_s
         self._last_frame_step = -1  # frame 0 of the new scene is due now, even if one went out at this step
         if start_rel_ned_m is None:
             state = self.vehicle.ground_state(self.pad_ned_m, yaw_rad, seed)
@@ -202,7 +201,7 @@ class SitlProcess:
         job = FrameJob(
             self.frame_seq,
             self.t_s,
-            self.t_s - self._spawn_t_s,
+            (self.steps - self._spawn_step) * self.vehicle.dt_s,  # from whole steps: alike at any sim time
             self.obs.pos_ned_m,
             self.obs.quat_wxyz,
             self.obs.vel_ned_m_s,

@@ -20,6 +20,7 @@ from enum import Enum, IntEnum
 
 import numpy as np
 
+from msgs.lockstep import elapsed_s
 from sitl.autopilot.land_detector import LandDetector, LandedState, VehicleView
 from sitl.autopilot.modes import FlightMode
 from sitl.autopilot.params import OffboardLossAction, ParamStore
@@ -117,7 +118,7 @@ class Autopilot:
         return LandedState.IN_AIR
 
     def offboard_stream_ok(self, t_s: float) -> bool:
-        return self._setpoint is not None and t_s - self._setpoint_t_s <= self.params["COM_OF_LOSS_T"]
+        return self._setpoint is not None and elapsed_s(t_s, self._setpoint_t_s) <= self.params["COM_OF_LOSS_T"]
 
     # ---- scenario resets (sim control) --------------------------------------------------------
     def reset_hover(self, view: VehicleView) -> None:
@@ -216,11 +217,11 @@ class Autopilot:
         if self._flew_since_arm:
             delay = self.params["COM_DISARM_LAND"]
             since = self._landed_since_s if self._landed_since_s is not None else view.t_s
-            if delay >= 0 and view.t_s - since >= delay:
+            if delay >= 0 and elapsed_s(view.t_s, since) >= delay:
                 self.disarm(view, reason="auto-disarm after landing")
         else:
             delay = self.params["COM_DISARM_PRFLT"]
-            if delay >= 0 and view.t_s - self._armed_at_s >= delay:
+            if delay >= 0 and elapsed_s(view.t_s, self._armed_at_s) >= delay:
                 self.disarm(view, reason="auto-disarm: no takeoff after arming")
 
     def _failsafes(self, view: VehicleView) -> None:
@@ -272,7 +273,7 @@ class Autopilot:
     def _takeoff_target(self, view: VehicleView) -> ControlTarget:
         speed = self.params["MPC_TKO_SPEED"]
         carrot_d = max(
-            self._takeoff_target_d_m, self._takeoff_start_d_m - speed * (view.t_s - self._takeoff_start_s)
+            self._takeoff_target_d_m, self._takeoff_start_d_m - speed * elapsed_s(view.t_s, self._takeoff_start_s)
         )
         climbing = carrot_d > self._takeoff_target_d_m
         pos = np.array([self._latched_pos[0], self._latched_pos[1], carrot_d])

@@ -13,6 +13,7 @@ from enum import IntEnum
 
 import numpy as np
 
+from msgs.lockstep import elapsed_s
 from sitl.autopilot.params import ParamStore
 
 
@@ -64,6 +65,6 @@ class LandDetector:
             return self.landed
         if self._candidate_since_s is None:
             self._candidate_since_s = view.t_s
-        if view.t_s - self._candidate_since_s >= params["LNDMC_TRIG_TIME"]:
+        if elapsed_s(view.t_s, self._candidate_since_s) >= params["LNDMC_TRIG_TIME"]:
             self.landed = True
         return self.landed

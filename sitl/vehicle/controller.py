@@ -31,6 +31,9 @@ from sitl.vehicle.params import VehicleParams
 from sitl.vehicle.trim import N_INPUT, N_ROTOR, linearise, solve_trims
 
 N_INTEG = 4  # integrators: heading-frame velocity (3), heading
+G_M_S2 = 9.80665
+TILT_FF_FADE_SPEED_M_S = 15.0  # the tilt feed-forward fades to zero at this forward speed
+TILT_FF_GAIN = 0.5  # share of the demanded acceleration fed forward (1.0 overshoots 34%: the LQR adds its own)
 
 
 class Reference(NamedTuple):
@@ -203,6 +206,14 @@ def control(
     w_fwd = _hat_weights(gains.speeds_m_s, v_cmd_h[0])
     w_down = _hat_weights(gains.climbs_m_s, v_cmd_h[2])
     att_trim = (w_fwd[:, None] * w_down[None, :]).reshape(-1) @ np.asarray(gains.att_trim, np.float32).reshape(-1, 2)
+    # Acceleration feed-forward (as PX4 feeds its trajectory's acceleration forward): the tilt that the
+    # demanded horizontal acceleration needs is added to the trim attitude, so the attitude leads the
+    # velocity instead of waiting for a velocity error. Faded out towards wing-borne flight, where the
+    # pusher, not the tilt, accelerates the aircraft.
+    a_cmd_h = mat_vec(to_heading, (v_cmd - cs.vel_cmd_ned_m_s) / dt) * (ref.motors_on > 0.5) * TILT_FF_GAIN
+    fade = jnp.clip(1.0 - jnp.abs(v_cmd_h[0]) / TILT_FF_FADE_SPEED_M_S, 0.0, 1.0)
+    roll_ff = jnp.arctan2(a_cmd_h[1], G_M_S2) * fade
+    pitch_ff = -jnp.arctan2(a_cmd_h[0], G_M_S2) * fade
     yaw_err = (
         jnp.clip(jnp.arctan2(jnp.sin(yaw - ref.yaw_rad), jnp.cos(yaw - ref.yaw_rad)), -0.5, 0.5)
         * ref.yaw_hold
@@ -212,7 +223,7 @@ def control(
     )
     rate_err = x.omega_body_rad_s - jnp.array([0.0, 0.0, yaw_rate_ff])
     dx = jnp.concatenate(
-        [v_err, rate_err, jnp.array([roll - att_trim[0], pitch - att_trim[1], yaw_err]), cs.integ]
+        [v_err, rate_err, jnp.array([roll - att_trim[0] - roll_ff, pitch - att_trim[1] - pitch_ff, yaw_err]), cs.integ]
     )
     u = _scheduled_command(gains, w_fwd, w_down, dx)
     on = ref.motors_on > 0.5

@@ -81,9 +81,9 @@ def test_mavsdk_takeoff_offboard_land():
         finally:
             sim.close()
     assert r["mode_offboard"] == "OFFBOARD"
-    # 10 m ideal; the vehicle ramps its velocity demand at 2 m/s^2 (configs/vehicle.yaml) and lags
-    # ~1 s more, so 7-12 m; by then it flies the commanded 2 m/s
-    assert 7.0 <= r["north_moved_m"] <= 12.0, r
+    # 10 m ideal; the vehicle ramps its velocity demand at 3 m/s^2 (PX4 MPC_ACC_HOR, configs/vehicle.yaml), tilts
+    # ahead on half the demanded acceleration and lags ~0.5 s more: 8-12 m (the issue), by then at 2 m/s
+    assert 8.0 <= r["north_moved_m"] <= 12.0, r
     assert 1.7 <= r["north_speed_m_s"] <= 2.3, r
     assert abs(r["east_moved_m"]) < 1.0, r
     assert 15.0 <= r["yawed_deg"] <= 45.0, r  # 10 deg/s for 3 s, after the rate limit's ramp
