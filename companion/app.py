@@ -124,6 +124,7 @@ class Runtime:
         self._last_frame_t = time.monotonic()
         self._frames_after = -math.inf
         self.frames_before_command = 0
+        self.pose_timeouts = 0  # frames steered on older telemetry after pose_wait_s
 
     async def run(self) -> None:
         loop = asyncio.get_running_loop()
@@ -167,7 +168,8 @@ class Runtime:
         src = getattr(self, "source", None)
         if src is not None:
             summary.update(frames_received=src.stats.received, frames_dropped=src.stats.dropped,
-                           frames_before_command=self.frames_before_command)  # fmt: skip
+                           frames_before_command=self.frames_before_command,
+                           pose_timeouts=self.pose_timeouts)  # fmt: skip
         log.info("companion: stats %s", summary)
         if self.stats_path is not None:
             self.stats_path.write_text(json.dumps(summary, indent=2))
@@ -281,6 +283,7 @@ class Runtime:
         at_stamp = self.link.telemetry.connected and self.source.stamps_on_autopilot_clock
         t0 = time.monotonic()
         if at_stamp and not await self.link.pose_at(frame.stamp_us, self.cfg.link.pose_wait_s):
+            self.pose_timeouts += 1
             log.debug("frame %d: no telemetry at its stamp yet; using the newest", frame.seq)
         t1 = time.monotonic()
         try:

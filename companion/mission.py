@@ -295,6 +295,7 @@ class Mission:
         )
 
     def _on_land(self, v: VehicleView, p: Perception, dt_s: float) -> Decision:
+        log.debug("land: t %.2f on_ground %s armed %s in_air %s", v.t_s, v.on_ground, v.armed, v.in_air)
         if v.on_ground and self._t_landed == math.inf:
             self._t_landed = v.t_s
         if v.on_ground and not v.armed:

@@ -84,7 +84,7 @@ def heartbeat(
 def home_position(mav: mavlink2.MAVLink, home: Home, t_s: float) -> mavlink2.MAVLink_message:
     return mav.home_position_encode(
         int(home.lat_deg * 1e7), int(home.lon_deg * 1e7), int(home.alt_amsl_m * 1000), 0.0, 0.0, 0.0,
-        [1.0, 0.0, 0.0, 0.0], 0.0, 0.0, 0.0, time_usec=int(t_s * 1e6),
+        [1.0, 0.0, 0.0, 0.0], 0.0, 0.0, 0.0, time_usec=round(t_s * 1e6),
     )  # fmt: skip
 
 
@@ -94,7 +94,7 @@ def _cdeg(yaw_rad: float) -> int:
 
 def build(name: str, mav: mavlink2.MAVLink, s: Snapshot, home: Home) -> mavlink2.MAVLink_message:
     """The telemetry message ``name`` for snapshot ``s``."""
-    ms, us = int(s.t_s * 1000), int(s.t_s * 1e6)
+    ms, us = round(s.t_s * 1000), round(s.t_s * 1e6)  # rounded: int() would stamp 32.3 s as 32299 ms
     p, v, e, w = s.pos_ned_m, s.vel_ned_m_s, s.euler_rad, s.omega_body_rad_s
     lat, lon, alt = ned_to_global(home, p)
     if name == "LOCAL_POSITION_NED":
