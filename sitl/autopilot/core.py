@@ -312,11 +312,18 @@ class Autopilot:
             self._latched_yaw = float(view.yaw_rad)  # so that a later "no yaw" holds the current heading
         vec = np.array(sp.vec, dtype=float)
         if sp.kind is SetpointKind.POS_NED:
+            # PX4's cascade: a P position loop (MPC_XY_P) gives a limited velocity setpoint for the velocity
+            # loop. (It used to also engage the vehicle's own position hold on the same error: two
+            # position loops in series, 68% overshoot on a 20 m step.)
+            # The approach speed also follows a braking curve (half of MPC_ACC_HOR, the rest is margin for
+            # the vehicle's lag), as PX4's trajectory generator would, so a far setpoint is not overshot.
             err = vec - view.pos_ned_m
-            vel = self._limit_velocity(self.params["MPC_XY_P"] * err)
-            return ControlTarget(
-                vel, view.pos_ned_m + err.clip(-2.0, 2.0), np.ones(3), yaw, yaw_rate, yaw_hold, 1.0
-            )
+            vel = self.params["MPC_XY_P"] * err
+            dist = float(np.hypot(err[0], err[1]))
+            brake = math.sqrt(2.0 * 0.5 * self.params["MPC_ACC_HOR"] * dist)
+            vel[:2] = _clip_norm(vel[:2], brake)
+            vel = self._limit_velocity(vel)
+            return ControlTarget(vel, view.pos_ned_m.copy(), np.zeros(3), yaw, yaw_rate, yaw_hold, 1.0)
         if sp.kind is SetpointKind.VEL_BODY:
             c, s = math.cos(view.yaw_rad), math.sin(view.yaw_rad)
             vec = np.array([c * vec[0] - s * vec[1], s * vec[0] + c * vec[1], vec[2]])
