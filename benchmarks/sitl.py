@@ -86,7 +86,8 @@ def lockstep_handshake(n_frames: int) -> dict:
 
         sub = link.session.declare_subscriber(link.keys.camera_image, on_frame)
         time.sleep(3.0)  # let the first (pre-subscription) frame's wait expire
-        stamps.clear()
+        stamps.clear()  # (a fast SITL may have sent n_frames already: count afresh from here)
+        done.clear()
         t0 = time.monotonic()
         done.wait(300.0)
         wall = time.monotonic() - t0
