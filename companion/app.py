@@ -242,8 +242,7 @@ class Runtime:
         while True:
             frame = await self.source.next_frame(tick_s)
             t_start = time.monotonic()
-            if frame is not None and frame.received_monotonic_s < self._frames_after:
-                self.frames_before_command += 1  # taken before the 'land' that started this landing
+            if self._before_command(frame):
                 continue
             stale = t_start - self._last_frame_t >= self.cfg.camera.stale_after_s
             if frame is not None:
@@ -251,8 +250,7 @@ class Runtime:
             elif not stale and self.mission.phase not in IDLE_TICK_PHASES:
                 continue  # between frames: the last setpoint keeps streaming (MAVSDK re-sends it)
             perception = await self._perceive(frame)
-            if frame is not None and frame.received_monotonic_s < self._frames_after:
-                self.frames_before_command += 1  # a 'land' came while it was being looked at
+            if self._before_command(frame):  # a 'land' came while it was being looked at
                 continue
             view = self.link.telemetry.view(self.cfg.link.camera_above_range_zero_m)
             decision = self.mission.step(view, perception, self._dt_s(frame, t_start))
@@ -266,6 +264,13 @@ class Runtime:
             if frame is not None:
                 self.latency.add(frame, t_start, time.monotonic())
             self._update_status(view, perception, decision, sent)
+
+    def _before_command(self, frame: DecodedFrame | None) -> bool:
+        """A frame that arrived before the 'land' that started this landing: dropped, counted."""
+        if frame is None or frame.received_monotonic_s >= self._frames_after:
+            return False
+        self.frames_before_command += 1
+        return True
 
     def _dt_s(self, frame: DecodedFrame | None, now: float) -> float:
         wall_dt, self._last_tick = now - self._last_tick, now

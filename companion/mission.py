@@ -92,11 +92,15 @@ class Mission:
         self.touchdown_range_m = control.touchdown_range_m
         self.blind_final_max_height_m = control.blind_final_max_height_m
         self.final_handover_height_m = control.final_handover_height_m
-        self._last_error: BoxError | None = None
         self.phase = Phase.WAIT_LINK
         self.land_requested = mission.auto_land
         self._abort_requested = False
         self._t_phase = 0.0  # when the current phase began
+        self._reset_landing()
+
+    def _reset_landing(self) -> None:
+        """The state one landing builds up (a new 'land' starts from this, as a fresh companion would)."""
+        self._last_error: BoxError | None = None
         self._t_seen = -math.inf  # last time the target was measured
         self._t_landed = math.inf
         self._land_commanded = False
@@ -116,12 +120,7 @@ class Mission:
             return "touching down"
         self.land_requested = True
         self._abort_requested = False
-        self._t_seen = -math.inf
-        self._t_landed = math.inf
-        self._land_commanded = False
-        self._offboard_seen = False
-        self._retry_offboard_at = -math.inf
-        self._last_error = None
+        self._reset_landing()
         if self.phase in OFFBOARD_PHASES:
             log.info("mission: %s -> hold (a new 'land' restarts the landing)", self.phase.value)
             self.phase = Phase.HOLD
@@ -309,8 +308,6 @@ class Mission:
 
     def _on_done(self, v: VehicleView, p: Perception, dt_s: float) -> Decision:
         if self.land_requested and v.in_air and v.armed and not v.on_ground:  # the sim was reset aloft
-            self._land_commanded = False
-            self._t_landed = math.inf
-            self._go(Phase.HOLD, v.t_s)
+            self._go(Phase.HOLD, v.t_s)  # (request_land has reset the landing's state)
             return self._on_hold(v, p, dt_s)
         return Decision(self.phase)

@@ -186,20 +186,16 @@ class SitlProcess:
             self.steps += self.n_per_tick
             self._view = to_view(self.obs, self.t_s)
             snap = to_snapshot(self.obs, self.t_s, self.autopilot)
-        if self.endpoint is not None and not self._frame_due_in_lockstep():
-            self.endpoint.tick(snap)  # (at a lockstep frame's step, its FRAME_TELEMETRY goes instead)
+        if self.endpoint is not None and not (self.clock is ClockMode.LOCKSTEP and self._frame_due()):
+            # at a lockstep frame's step its FRAME_TELEMETRY goes instead and the periodic streams wait a
+            # tick, so no attitude stamped t_k can arrive before that frame's range and position
+            self.endpoint.tick(snap)
         if self.steps % self.steps_per_truth == 0:
             self._publish_truth()
 
-    def _frame_due_in_lockstep(self) -> bool:
-        """A lockstep frame is due at this step: its telemetry (attitude last) goes out with it, and the
-        periodic streams wait a tick, so no attitude stamped t_k can arrive before that frame's range
-        and position (which would let a companion waiting on the attitude act on older ones)."""
-        return (
-            self.clock is ClockMode.LOCKSTEP
-            and self.camera_on
-            and (self.steps - self._spawn_step) % self.steps_per_frame == 0
-        )
+    def _frame_due(self) -> bool:
+        """A camera frame falls on this step (the frame grid restarts at every reset)."""
+        return self.camera_on and (self.steps - self._spawn_step) % self.steps_per_frame == 0
 
     def _frame(self, handshake: bool = True) -> bool:
         """Camera frame k at t_k. Lockstep: telemetry for t_k first, then the frame, then the handshake.
@@ -261,12 +257,7 @@ class SitlProcess:
                 time.sleep(0.005)
                 next_wall = time.perf_counter()
                 continue
-            if (
-                self.camera_on
-                and (self.steps - self._spawn_step) % self.steps_per_frame == 0
-                and self._last_frame_step != self.steps
-                and not self._frame()
-            ):
+            if self._frame_due() and self._last_frame_step != self.steps and not self._frame():
                 continue  # a control request let the held frame go: serve it before this step
             self._tick()
             self._after_step_budget()

@@ -129,10 +129,7 @@ class VehicleSim:
         self.dt_s = self.config.dt_s
         self._advance = jax.jit(self._advance_impl, static_argnums=2)
         self._observe = jax.jit(self._observe_impl)
-        self._advance_observe = jax.jit(
-            lambda s, ref, n: (lambda s2: (s2, self._observe_impl(s2)))(self._advance_impl(s, ref, n)),
-            static_argnums=2,
-        )
+        self._advance_observe = jax.jit(self._advance_observe_impl, static_argnums=2)
 
     @property
     def hover_rotor_speed_rad_s(self) -> np.ndarray:
@@ -150,6 +147,10 @@ class VehicleSim:
     def advance(self, state: SimState, ref: Reference, n_steps: int) -> SimState:
         """Advance ``n_steps`` physics steps of ``dt_s`` under a constant reference (jitted, n_steps static)."""
         return self._advance(state, ref, int(n_steps))
+
+    def _advance_observe_impl(self, s: SimState, ref: Reference, n_steps: int) -> tuple[SimState, jnp.ndarray]:
+        new = self._advance_impl(s, ref, n_steps)
+        return new, self._observe_impl(new)
 
     def advance_observe(self, state: SimState, ref: Reference, n_steps: int) -> tuple[SimState, Observation]:
         """``advance`` then ``observe`` in one dispatch (the SITL's tick: half the per-call overhead)."""
