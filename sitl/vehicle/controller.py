@@ -26,7 +26,7 @@ from scipy.linalg import solve_continuous_are
 
 from sitl.vehicle.config import ControllerConfig, LimitsConfig
 from sitl.vehicle.dynamics import ActuatorCommand, VehicleState
-from sitl.vehicle.forces import mat_vec, quat_to_dcm
+from sitl.vehicle.forces import lin, mat_vec, quat_to_dcm
 from sitl.vehicle.params import VehicleParams
 from sitl.vehicle.trim import N_INPUT, N_ROTOR, linearise, solve_trims
 
@@ -137,27 +137,51 @@ def quat_to_euler(q):
 
 
 def _hat_weights(grid: np.ndarray, s):
-    """Piecewise-linear interpolation weights of ``s`` on ``grid`` (clipped to its ends), shape (len(grid),)."""
+    """Piecewise-linear interpolation weights of ``s`` (*batch) on ``grid`` (clipped to its ends): (len(grid), *batch)."""
     g = np.asarray(grid, dtype=np.float64)
     s = jnp.clip(s, g[0], g[-1])
+    col = lambda a: jnp.asarray(np.reshape(a, (-1,) + (1,) * jnp.ndim(s)), jnp.float32)  # noqa: E731
     lo = np.concatenate([[g[0] - 1.0], g[:-1]])  # left neighbour (a dummy below the first node)
     hi = np.concatenate([g[1:], [g[-1] + 1.0]])
-    rise = jnp.clip((s - lo) / (g - lo), 0.0, 1.0)
-    fall = jnp.clip((hi - s) / (hi - g), 0.0, 1.0)
+    rise = jnp.clip((s - col(lo)) / col(g - lo), 0.0, 1.0)
+    fall = jnp.clip((col(hi) - s) / col(hi - g), 0.0, 1.0)
     return jnp.minimum(rise, fall)
+
+
+def _grid_weights(w_fwd, w_down):
+    """Bilinear weights over the (forward, vertical) grid, flattened: (nf * nd, *batch)."""
+    w2 = w_fwd[:, None] * w_down[None, :]
+    return jnp.reshape(w2, (-1, *w2.shape[2:]))
 
 
 def _scheduled_command(gains: Gains, w_fwd, w_down, dx):
     """Scheduled ``u_trim - K dx``: trims bilinear in (forward, vertical) speed, gains linear in forward speed.
 
-    The gain matrix is interpolated as one product of the weights with a constant table (batched: a dense
-    (batch, nf) x (nf, 14*13) product, no gather and no per-step linear algebra). The gains are taken at the
-    vertical-speed point nearest 0 (they vary little with climb rate; the trims, which do, use both axes)."""
+    Both are one product of a constant table with a weight vector: ``sum_i w_i (u_trim_i - K_i dx)`` is
+    ``[U | -K] @ [w2 ; w (x) dx]`` with the trims ``U`` (14, nf*nd) and the gains laid side by side ``K``
+    (14, nf*13). Batched that is one (14, 144) x (144, n) product: no gather, no per-step linear algebra,
+    and a product's result is computed once (XLA re-computes cheap elementwise chains in every consumer,
+    here each Runge-Kutta stage). The gains are taken at the vertical-speed point nearest 0 (they vary
+    little with climb rate; the trims, which do, use both axes). ``dx`` and the weights should come
+    materialised (see ``ControlFeatures``): XLA would otherwise recompute them for each of the 117
+    products ``w_i dx_j``."""
+    table = _command_table(gains)
+    w_dx = w_fwd[:, None] * dx[None, :]
+    return lin(table, jnp.concatenate([_grid_weights(w_fwd, w_down), jnp.reshape(w_dx, (-1, *w_dx.shape[2:]))]))
+
+
+def _command_table(gains: Gains) -> np.ndarray:
+    """``[U | -K]`` of ``_scheduled_command``: (14, nf*nd + nf*13), float32."""
     nf, nd, n_u, n_x = gains.k.shape
     j0 = int(np.argmin(np.abs(gains.climbs_m_s)))
-    k = (w_fwd @ np.asarray(gains.k[:, j0], np.float32).reshape(nf, n_u * n_x)).reshape(n_u, n_x)
-    w2 = (w_fwd[:, None] * w_down[None, :]).reshape(-1)
-    return w2 @ np.asarray(gains.u_trim, np.float32).reshape(nf * nd, n_u) - mat_vec(k, dx)
+    trims = np.asarray(gains.u_trim, np.float64).reshape(nf * nd, n_u).T
+    k = np.asarray(gains.k[:, j0], np.float64).transpose(1, 0, 2).reshape(n_u, nf * n_x)  # [u, i*13 + j]
+    return np.concatenate([trims, -k], axis=1).astype(np.float32)
+
+
+def _to_heading(c, s, v):
+    """Rotate NED vector(s) ``v`` (3, *batch) into the heading frame of yaw (cos ``c``, sin ``s``)."""
+    return jnp.stack([c * v[0] + s * v[1], -s * v[0] + c * v[1], v[2]])
 
 
 def _velocity_demand(lim: LimitsConfig, ref: Reference, x_pos, v_ned, v_cmd_prev, dt):
@@ -165,7 +189,7 @@ def _velocity_demand(lim: LimitsConfig, ref: Reference, x_pos, v_ned, v_cmd_prev
     target = ref.vel_ned_m_s + ref.pos_hold * lim.position_gain_1_s * (ref.pos_ned_m - x_pos)
     h_speed = jnp.sqrt(target[0] ** 2 + target[1] ** 2 + 1e-9)
     h_scale = jnp.minimum(1.0, lim.horizontal_speed_max_m_s / h_speed)
-    target = jnp.array(
+    target = jnp.stack(
         [
             target[0] * h_scale,
             target[1] * h_scale,
@@ -175,7 +199,7 @@ def _velocity_demand(lim: LimitsConfig, ref: Reference, x_pos, v_ned, v_cmd_prev
     dv = target - v_cmd_prev
     dv_h = jnp.sqrt(dv[0] ** 2 + dv[1] ** 2 + 1e-12)
     h_step = jnp.minimum(1.0, lim.horizontal_accel_max_m_s2 * dt / dv_h)
-    dv = jnp.array(
+    dv = jnp.stack(
         [
             dv[0] * h_step,
             dv[1] * h_step,
@@ -184,6 +208,71 @@ def _velocity_demand(lim: LimitsConfig, ref: Reference, x_pos, v_ned, v_cmd_prev
     )
     on = ref.motors_on > 0.5
     return jnp.where(on, v_cmd_prev + dv, v_ned)
+
+
+class ControlFeatures(NamedTuple):
+    """One controller update up to the scheduled product: the LQR error state and the schedule weights.
+
+    ``control`` is ``command(control_features(...))``. They are separate so that a stepping loop can
+    compute the features at the end of one step and the command at the start of the next
+    (``sim.VehicleSim.advance``): the features then cross the loop boundary as stored arrays."""
+
+    dx: jnp.ndarray  # (13, *batch) velocity, rate and attitude errors, integrators
+    w_fwd: jnp.ndarray  # (nf, *batch) weights over the forward-speed grid
+    w_down: jnp.ndarray  # (nd, *batch) weights over the vertical-speed grid
+    motors_on: jnp.ndarray  # (*batch) bool
+
+
+def control_features(
+    gains: Gains,
+    lim: LimitsConfig,
+    integ_limit: float,
+    x: VehicleState,
+    cs: ControllerState,
+    ref: Reference,
+    dt: float,
+) -> tuple[ControlFeatures, ControllerState]:
+    """Velocity demand, error state and schedule weights of one controller update, and the next memory."""
+    roll, pitch, yaw = quat_to_euler(x.quat_wxyz)
+    v_ned = mat_vec(quat_to_dcm(x.quat_wxyz), x.vel_body_m_s)
+    v_cmd = _velocity_demand(lim, ref, x.pos_ned_m, v_ned, cs.vel_cmd_ned_m_s, dt)
+    c, s = jnp.cos(yaw), jnp.sin(yaw)
+    v_err = _to_heading(c, s, v_ned - v_cmd)
+    v_cmd_h = _to_heading(c, s, v_cmd)
+    w_fwd = _hat_weights(gains.speeds_m_s, v_cmd_h[0])
+    w_down = _hat_weights(gains.climbs_m_s, v_cmd_h[2])
+    att_trim = lin(np.asarray(gains.att_trim, np.float32).reshape(-1, 2).T, _grid_weights(w_fwd, w_down))
+    on = ref.motors_on > 0.5
+    # Acceleration feed-forward (as PX4 feeds its trajectory's acceleration forward): the tilt that the
+    # demanded horizontal acceleration needs is added to the trim attitude, so the attitude leads the
+    # velocity instead of waiting for a velocity error. Faded out towards wing-borne flight, where the
+    # pusher, not the tilt, accelerates the aircraft.
+    a_cmd_h = _to_heading(c, s, (v_cmd - cs.vel_cmd_ned_m_s) / dt) * (on * TILT_FF_GAIN)
+    fade = jnp.clip(1.0 - jnp.abs(v_cmd_h[0]) / TILT_FF_FADE_SPEED_M_S, 0.0, 1.0)
+    roll_ff = jnp.arctan2(a_cmd_h[1], G_M_S2) * fade
+    pitch_ff = -jnp.arctan2(a_cmd_h[0], G_M_S2) * fade
+    yaw_err = (
+        jnp.clip(jnp.arctan2(jnp.sin(yaw - ref.yaw_rad), jnp.cos(yaw - ref.yaw_rad)), -0.5, 0.5)
+        * ref.yaw_hold
+    )
+    yaw_rate_ff = (1.0 - ref.yaw_hold) * jnp.clip(
+        ref.yaw_rate_rad_s, -lim.yaw_rate_max_rad_s, lim.yaw_rate_max_rad_s
+    )
+    omega = x.omega_body_rad_s
+    rate_err = jnp.stack([omega[0], omega[1], omega[2] - yaw_rate_ff])
+    dx = jnp.concatenate(
+        [v_err, rate_err, jnp.stack([roll - att_trim[0] - roll_ff, pitch - att_trim[1] - pitch_ff, yaw_err]), cs.integ]
+    )
+    integ = jnp.clip(cs.integ + dt * jnp.concatenate([v_err, yaw_err[None]]), -integ_limit, integ_limit)
+    return ControlFeatures(dx, w_fwd, w_down, on), ControllerState(jnp.where(on, integ, 0.0), v_cmd)
+
+
+def command(gains: Gains, f: ControlFeatures) -> ActuatorCommand:
+    """The scheduled actuator command of ``f`` (zero with the motors off)."""
+    u = _scheduled_command(gains, f.w_fwd, f.w_down, f.dx)
+    return ActuatorCommand(
+        rotor_rad_s=jnp.where(f.motors_on, u[:N_ROTOR], 0.0), surface_rad=jnp.where(f.motors_on, u[N_ROTOR:], 0.0)
+    )
 
 
 def control(
@@ -196,39 +285,5 @@ def control(
     dt: float,
 ) -> tuple[ActuatorCommand, ControllerState]:
     """One controller update (zero-order hold over the physics step)."""
-    roll, pitch, yaw = quat_to_euler(x.quat_wxyz)
-    v_ned = mat_vec(quat_to_dcm(x.quat_wxyz), x.vel_body_m_s)
-    v_cmd = _velocity_demand(lim, ref, x.pos_ned_m, v_ned, cs.vel_cmd_ned_m_s, dt)
-    c, s = jnp.cos(yaw), jnp.sin(yaw)
-    to_heading = jnp.array([[c, s, 0.0], [-s, c, 0.0], [0.0, 0.0, 1.0]])
-    v_err = mat_vec(to_heading, v_ned - v_cmd)
-    v_cmd_h = mat_vec(to_heading, v_cmd)
-    w_fwd = _hat_weights(gains.speeds_m_s, v_cmd_h[0])
-    w_down = _hat_weights(gains.climbs_m_s, v_cmd_h[2])
-    att_trim = (w_fwd[:, None] * w_down[None, :]).reshape(-1) @ np.asarray(gains.att_trim, np.float32).reshape(-1, 2)
-    # Acceleration feed-forward (as PX4 feeds its trajectory's acceleration forward): the tilt that the
-    # demanded horizontal acceleration needs is added to the trim attitude, so the attitude leads the
-    # velocity instead of waiting for a velocity error. Faded out towards wing-borne flight, where the
-    # pusher, not the tilt, accelerates the aircraft.
-    a_cmd_h = mat_vec(to_heading, (v_cmd - cs.vel_cmd_ned_m_s) / dt) * (ref.motors_on > 0.5) * TILT_FF_GAIN
-    fade = jnp.clip(1.0 - jnp.abs(v_cmd_h[0]) / TILT_FF_FADE_SPEED_M_S, 0.0, 1.0)
-    roll_ff = jnp.arctan2(a_cmd_h[1], G_M_S2) * fade
-    pitch_ff = -jnp.arctan2(a_cmd_h[0], G_M_S2) * fade
-    yaw_err = (
-        jnp.clip(jnp.arctan2(jnp.sin(yaw - ref.yaw_rad), jnp.cos(yaw - ref.yaw_rad)), -0.5, 0.5)
-        * ref.yaw_hold
-    )
-    yaw_rate_ff = (1.0 - ref.yaw_hold) * jnp.clip(
-        ref.yaw_rate_rad_s, -lim.yaw_rate_max_rad_s, lim.yaw_rate_max_rad_s
-    )
-    rate_err = x.omega_body_rad_s - jnp.array([0.0, 0.0, yaw_rate_ff])
-    dx = jnp.concatenate(
-        [v_err, rate_err, jnp.array([roll - att_trim[0] - roll_ff, pitch - att_trim[1] - pitch_ff, yaw_err]), cs.integ]
-    )
-    u = _scheduled_command(gains, w_fwd, w_down, dx)
-    on = ref.motors_on > 0.5
-    integ = jnp.clip(cs.integ + dt * jnp.concatenate([v_err, yaw_err[None]]), -integ_limit, integ_limit)
-    cmd = ActuatorCommand(
-        rotor_rad_s=jnp.where(on, u[:N_ROTOR], 0.0), surface_rad=jnp.where(on, u[N_ROTOR:], 0.0)
-    )
-    return cmd, ControllerState(jnp.where(on, integ, 0.0), v_cmd)
+    features, cs_next = control_features(gains, lim, integ_limit, x, cs, ref, dt)
+    return command(gains, features), cs_next

@@ -12,12 +12,13 @@ import jax
 import jax.numpy as jnp
 
 from sitl.vehicle.config import Integrator
-from sitl.vehicle.forces import mat_vec, quat_to_dcm, total_loads
+from sitl.vehicle.forces import cross, lin, mat_vec, quat_to_dcm, sum0, total_loads
 from sitl.vehicle.params import VehicleParams
 
 
 class VehicleState(NamedTuple):
-    """Physical state. Shapes for one vehicle (a leading batch axis under vmap)."""
+    """Physical state. Shapes for one vehicle; a batch adds trailing axes, ``(3, n)`` etc. (see forces.py),
+    or a leading one under ``jax.vmap``."""
 
     pos_ned_m: jnp.ndarray  # (3,) CG position, local NED
     vel_body_m_s: jnp.ndarray  # (3,) inertial velocity in body axes
@@ -39,11 +40,11 @@ def rigid_body_rates(p: VehicleParams, x: VehicleState, force_b, moment_b):
     dcm = quat_to_dcm(x.quat_wxyz)
     v, w = x.vel_body_m_s, x.omega_body_rad_s
     g_body = dcm[2] * p.gravity_m_s2  # dcm.T @ [0, 0, g]
-    v_dot = force_b / p.mass_kg + g_body - jnp.cross(w, v)
-    w_dot = mat_vec(p.inertia_inv, moment_b - jnp.cross(w, mat_vec(p.inertia_kgm2, w)))
+    v_dot = force_b / p.mass_kg + g_body - cross(w, v)
+    w_dot = lin(p.inertia_inv, moment_b - cross(w, lin(p.inertia_kgm2, w)))
     q0, q1, q2, q3 = x.quat_wxyz
     wx, wy, wz = w
-    q_dot = 0.5 * jnp.array(
+    q_dot = 0.5 * jnp.stack(
         [
             -q1 * wx - q2 * wy - q3 * wz,
             q0 * wx + q2 * wz - q3 * wy,
@@ -90,7 +91,7 @@ def step(p: VehicleParams, x: VehicleState, cmd: ActuatorCommand, wind_ned, dt: 
         k4 = derivative(p, _axpy(dt, k3, x), cmd, wind_ned)
         incr = jax.tree_util.tree_map(lambda a, b, c, d: (a + 2 * b + 2 * c + d) * (dt / 6.0), k1, k2, k3, k4)
     out = jax.tree_util.tree_map(jnp.add, x, incr)
-    q = out.quat_wxyz * jax.lax.rsqrt(jnp.sum(out.quat_wxyz**2))
+    q = out.quat_wxyz * jax.lax.rsqrt(sum0(out.quat_wxyz**2))
     return out._replace(quat_wxyz=q, rotor_rad_s=jnp.clip(out.rotor_rad_s, 0.0, p.rotor_max_rad_s))
 
 

@@ -34,17 +34,28 @@ def dryden_scales(p: VehicleParams, height_m):
     l_u = jnp.maximum(h_ft / denom**1.2 * FT_M, p.turb_min_length_m)
     sigma_w = p.turb_sigma_m_s
     sigma_u = sigma_w / denom**0.4
-    return jnp.array([l_u, l_u, l_w]), jnp.array([sigma_u, sigma_u, sigma_w])
+    return jnp.stack([l_u, l_u, l_w]), jnp.stack([sigma_u, sigma_u, jnp.broadcast_to(sigma_w, jnp.shape(l_u))])
+
+
+def _split_key(key):
+    """``jax.random.split`` of a (2, *batch) key array -> (new key, subkey), each (2, *batch)."""
+    flat = jnp.reshape(key, (2, -1))
+    new, sub = jax.vmap(jax.random.split, in_axes=1, out_axes=2)(flat)
+    return jnp.reshape(new, key.shape), jnp.reshape(sub, key.shape)
 
 
 def advance_wind(p: VehicleParams, ws: WindState, height_m, airspeed_m_s, dt: float):
-    """Step the gusts by ``dt``; returns (new state, total wind NED in m/s)."""
-    steady = jnp.asarray(p.wind_steady_ned, dtype=jnp.float32)
+    """Step the gusts by ``dt``; returns (new state, total wind NED in m/s). Shapes follow ``height_m``
+    (a scalar for one vehicle, (n,) for a batch-last batch: the wind is then (3, n))."""
+    batch = jnp.shape(height_m)
+    steady = jnp.broadcast_to(jnp.reshape(jnp.asarray(p.wind_steady_ned, jnp.float32), (3,) + (1,) * len(batch)), (3, *batch))
     if p.turb_sigma_m_s == 0.0:
         return ws, steady
     length, sigma = dryden_scales(p, height_m)
     decay = jnp.exp(-jnp.maximum(airspeed_m_s, 1.0) * dt / length)
-    key, sub = jax.random.split(ws.key)
-    noise = jax.random.normal(sub, (3,), dtype=jnp.float32)
+    key, sub = _split_key(ws.key)
+    flat_sub = jnp.reshape(sub, (2, -1))
+    noise = jax.vmap(lambda k: jax.random.normal(k, (3,), dtype=jnp.float32), in_axes=1, out_axes=1)(flat_sub)
+    noise = jnp.reshape(noise, (3, *batch))
     gust = decay * ws.gust_ned_m_s + sigma * jnp.sqrt(1.0 - decay * decay) * noise
     return WindState(key, gust), steady + gust

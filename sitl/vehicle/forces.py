@@ -12,11 +12,14 @@ Simplified relative to GUAM (whose aero comes from a vortex-lattice/polynomial d
 - Landing gear: four spring-damper contact points with smoothed Coulomb friction on a flat ground at down = 0.
 Smooth square roots (with a small epsilon) keep every function differentiable at zero airspeed.
 
-Performance note: per-rotor, per-panel and per-gear-point quantities are (k,) arrays, and moving
-between [v, omega] and them goes through constant matrices precomputed in params.py (``*_in``/``*_out``):
-batched under vmap these are plain products with constants plus elementwise ops, which ran 2-4x faster
-on CPU than (k, 3) arrays with cross products and size-3 reductions. (Unrolling everything into
-per-vehicle scalars was no faster batched and made XLA compile times explode, for jax.grad above all.)
+Array layout: every quantity is component-first, ``(k, *batch)``: a body vector is ``(3,)`` for one
+vehicle and ``(3, n)`` for n vehicles laid out batch-last, per-rotor quantities ``(9, *batch)``, a rotation
+``(3, 3, *batch)``. The same functions therefore run one vehicle (as the SITL and ``jax.grad`` do), a
+batch-last array of vehicles (the fast batched path: every elementwise op runs over n contiguous values,
+every constant map is one ``(k, m) x (m, n)`` product) and also work under ``jax.vmap``. Moving between
+[v, omega] and the per-point quantities goes through constant matrices precomputed in params.py
+(``*_in``/``*_out``). On the 2-core CPU the batch-last layout ran the 1000-vehicle step 3x faster than
+``jax.vmap`` over the per-vehicle layout, where XLA loops over (1000, 3)-shaped arrays with a minor axis of 3.
 """
 
 from __future__ import annotations
@@ -30,24 +33,53 @@ _EPS_V2 = 1e-4  # m^2/s^2, keeps sqrt differentiable at rest
 _N_MIN = 0.5  # rev/s, floor of n in J = V/(nD); thrust still scales with n^2 -> 0
 
 
+def per(c, like):
+    """Constant ``c`` of shape ``(k,)`` (or ``(k, m)``) broadcastable against ``like`` of ``(k, *batch)``."""
+    c = jnp.asarray(c, dtype=jnp.float32)
+    return jnp.reshape(c, c.shape + (1,) * (jnp.ndim(like) - 1))
+
+
+def lin(m, v):
+    """Constant linear map ``m`` (k, j) applied to ``v`` (j, *batch) -> (k, *batch)."""
+    return jnp.tensordot(jnp.asarray(m, dtype=jnp.float32), v, axes=1)
+
+
+def sum0(a):
+    """Sum over the (small, static) leading axis as explicit adds: elementwise, so XLA fuses it with its
+    neighbours, where a reduce over a component axis ran as a separate, slow kernel on CPU."""
+    out = a[0]
+    for i in range(1, a.shape[0]):
+        out = out + a[i]
+    return out
+
+
 def mat_vec(m, v):
-    """``m @ v`` as multiply-and-sum: under vmap this fuses, where a tiny batched dot is slow on CPU."""
-    return jnp.sum(m * v[..., None, :], axis=-1)
+    """``m @ v`` for ``m`` (3, 3, *batch) or a constant (3, 3) and ``v`` (3, *batch)."""
+    if jnp.ndim(m) == 2:
+        return lin(m, v)
+    return sum0(jnp.moveaxis(m, 1, 0) * v[:, None])
 
 
 def mat_t_vec(m, v):
-    """``m.T @ v`` as multiply-and-sum (see ``mat_vec``)."""
-    return jnp.sum(m * v[..., :, None], axis=-2)
+    """``m.T @ v`` for ``m`` (3, 3, *batch) and ``v`` (3, *batch)."""
+    return sum0(m * v[:, None])
+
+
+def cross(a, b):
+    """Cross product of (3, *batch) vectors."""
+    return jnp.stack(
+        [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
+    )
 
 
 def quat_to_dcm(q: jnp.ndarray) -> jnp.ndarray:
-    """Body-to-NED rotation matrix of a unit quaternion (w, x, y, z)."""
+    """Body-to-NED rotation matrix (3, 3, *batch) of a unit quaternion (w, x, y, z) of shape (4, *batch)."""
     w, x, y, z = q[0], q[1], q[2], q[3]
-    return jnp.array(
+    return jnp.stack(
         [
-            [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
-            [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
-            [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
+            jnp.stack([1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)]),
+            jnp.stack([2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)]),
+            jnp.stack([2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)]),
         ]
     )
 
@@ -67,23 +99,24 @@ def _cos_sin_small(x):
 
 def rotor_loads(p: VehicleParams, v_air: jnp.ndarray, omega: jnp.ndarray, rotor: jnp.ndarray, rho):
     """Total force and moment of the 9 rotors given air-relative body velocity and rotor speeds (rad/s)."""
-    v_axial = jnp.concatenate([v_air, omega]) @ p.rotor_in
+    v_axial = lin(p.rotor_in.T, jnp.concatenate([v_air, omega]))
     n = jnp.maximum(rotor, 0.0) / (2 * jnp.pi)
-    d = p.rotor_diameter_m
+    d = per(p.rotor_diameter_m, rotor)
     adv = jnp.clip(v_axial / (jnp.maximum(n, _N_MIN) * d), *J_RANGE)
     ct = (CT_POLY[0] * adv + CT_POLY[1]) * adv + CT_POLY[2]
     cp = (CP_POLY[0] * adv + CP_POLY[1]) * adv + CP_POLY[2]
     rho_n2 = rho * n * n
-    thrust = ct * rho_n2 * d**4
-    reaction = -p.rotor_spin * cp / (2 * jnp.pi) * rho_n2 * d**5  # torque on the body, along the axis
-    loads = jnp.concatenate([thrust, reaction]) @ p.rotor_out
+    d2 = d * d
+    thrust = ct * rho_n2 * (d2 * d2)
+    reaction = per(-p.rotor_spin / (2 * jnp.pi), rotor) * cp * rho_n2 * (d2 * d2 * d)  # torque along the axis
+    loads = lin(p.rotor_out.T, jnp.concatenate([thrust, reaction]))
     return loads[:3], loads[3:]
 
 
 def panel_loads(p: VehicleParams, v_air: jnp.ndarray, omega: jnp.ndarray, surface: jnp.ndarray, rho):
     """Force and moment of the five lifting panels (wing halves, tail halves, fin) with their surfaces."""
-    pn = p.panel
-    flow = jnp.concatenate([v_air, omega]) @ p.panel_in
+    pn = {k: per(v, surface) for k, v in p.panel.items() if k not in ("pos", "chord", "normal")}
+    flow = lin(p.panel_in.T, jnp.concatenate([v_air, omega]))
     u, w = flow[:5], flow[5:]
     inv_speed = jax.lax.rsqrt(u * u + w * w + _EPS_V2)
     sin_a, cos_a = w * inv_speed, u * inv_speed
@@ -95,20 +128,20 @@ def panel_loads(p: VehicleParams, v_air: jnp.ndarray, omega: jnp.ndarray, surfac
     half_rho_s_v = (0.5 * pn["area"]) * rho / inv_speed
     f_c = half_rho_s_v * (cl * w - cd * u)
     f_n = half_rho_s_v * (-cl * u - cd * w)
-    loads = jnp.concatenate([f_c, f_n]) @ p.panel_out
+    loads = lin(p.panel_out.T, jnp.concatenate([f_c, f_n]))
     return loads[:3], loads[3:]
 
 
 def fuselage_force(p: VehicleParams, v_air: jnp.ndarray, rho) -> jnp.ndarray:
     """Quadratic drag of the fuselage, one drag area per body axis (no moments)."""
-    speed = jnp.sqrt(jnp.sum(v_air * v_air) + _EPS_V2)
-    return -0.5 * rho * speed * p.fuselage_cda_m2 * v_air
+    speed = jnp.sqrt(sum0(v_air * v_air) + _EPS_V2)
+    return (-0.5 * rho * speed) * per(p.fuselage_cda_m2, v_air) * v_air
 
 
 def gear_loads(p: VehicleParams, pos_ned, vel_body, omega, dcm):
     """Spring-damper normal force and smoothed Coulomb friction at the four gear points (body force, moment)."""
-    pt_down = pos_ned[2] + dcm[2] @ p.gear_pos_m.T
-    vb = jnp.concatenate([vel_body, omega]) @ p.gear_in
+    pt_down = pos_ned[2] + lin(p.gear_pos_m, dcm[2])  # (4, *batch) down of each gear point
+    vb = lin(p.gear_in.T, jnp.concatenate([vel_body, omega]))
     bx, by, bz = vb[0:4], vb[4:8], vb[8:12]
     v_n = dcm[0, 0] * bx + dcm[0, 1] * by + dcm[0, 2] * bz
     v_e = dcm[1, 0] * bx + dcm[1, 1] * by + dcm[1, 2] * bz
@@ -123,7 +156,7 @@ def gear_loads(p: VehicleParams, pos_ned, vel_body, omega, dcm):
             dcm[0, 2] * f_n + dcm[1, 2] * f_e + dcm[2, 2] * f_d,
         ]
     )
-    loads = f_body @ p.gear_out
+    loads = lin(p.gear_out.T, f_body)
     return loads[:3], loads[3:]
 
 

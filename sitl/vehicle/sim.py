@@ -1,7 +1,10 @@
 """``VehicleSim``: the GUAM Lift+Cruise with its baseline controller, wind and ground, stepped at 200 Hz.
 
-The SITL calls ``advance(state, ref, n_steps)`` (a jitted ``lax.scan``); analyses batch the same step
-with ``jax.vmap`` (see ``step_fn``). Designed gains are cached on disk keyed by a hash of the config and
+The SITL calls ``advance(state, ref, n_steps)`` (a jitted ``lax.scan``). Analyses run many vehicles with
+``advance_batch`` on states stacked along a leading axis (``stack``): the same step functions run on the
+batch laid out batch-last (forces.py says why), and the batch is split over the CPU devices if the
+process has several (``XLA_FLAGS=--xla_force_host_platform_device_count=N``). ``jax.vmap`` of
+``step_fn`` or ``advance`` gives the same numbers, at a third of the speed. Designed gains are cached on disk keyed by a hash of the config and
 the model sources, and JAX's persistent compilation cache is enabled, so a fresh process starts fast.
 Numbers are float32 (JAX's default, faster than float64 on CPU); time is kept as an int32 step count so
 it does not drift, and the hover-hold test (< 0.1 m in 30 s) passes with metres of margin over rounding.
@@ -26,7 +29,7 @@ from sitl.vehicle.config import VehicleConfig, load_vehicle_config
 from sitl.vehicle.controller import ControllerState, Gains, Reference
 from sitl.vehicle.dynamics import VehicleState, specific_force_body, step
 from sitl.vehicle.environment import WindState, advance_wind, init_wind
-from sitl.vehicle.forces import mat_t_vec, quat_to_dcm
+from sitl.vehicle.forces import mat_t_vec, quat_to_dcm, sum0
 from sitl.vehicle.params import VehicleParams, make_params
 from sitl.vehicle.trim import euler_to_quat
 
@@ -106,16 +109,43 @@ def load_or_design_gains(p: VehicleParams, cfg: VehicleConfig) -> Gains:
     return gains
 
 
-def sim_step(p: VehicleParams, gains: Gains, cfg: VehicleConfig, s: SimState, ref: Reference) -> SimState:
-    """One 200 Hz step: wind, controller, vehicle (pure; vmap it for many vehicles)."""
+def _features(gains: Gains, cfg: VehicleConfig, s: SimState, ref: Reference):
+    """The controller's update at ``s`` up to its scheduled product -> (features, next controller memory)."""
+    return ctl.control_features(gains, cfg.limits, cfg.controller.integrator_limit, s.vehicle, s.ctrl, ref, cfg.dt_s)
+
+
+def _physics_step(p: VehicleParams, gains: Gains, cfg: VehicleConfig, s: SimState, features, ctrl_next) -> SimState:
+    """Wind, the controller's command from ``features`` (computed at ``s``), and the vehicle over one step."""
     dt = cfg.dt_s
     x = s.vehicle
     height = -x.pos_ned_m[2]
-    airspeed = jnp.sqrt(jnp.sum((x.vel_body_m_s - mat_t_vec(quat_to_dcm(x.quat_wxyz), s.wind_ned_m_s)) ** 2) + 1e-6)
+    v_air = x.vel_body_m_s - mat_t_vec(quat_to_dcm(x.quat_wxyz), s.wind_ned_m_s)
+    airspeed = jnp.sqrt(sum0(v_air * v_air) + 1e-6)
     wind_state, wind_ned = advance_wind(p, s.wind, height, airspeed, dt)
-    cmd, ctrl_state = ctl.control(gains, cfg.limits, cfg.controller.integrator_limit, x, s.ctrl, ref, dt)
-    x_next = step(p, x, cmd, wind_ned, dt)
-    return SimState(s.step_index + 1, x_next, ctrl_state, wind_state, wind_ned)
+    x_next = step(p, x, ctl.command(gains, features), wind_ned, dt)
+    return SimState(s.step_index + 1, x_next, ctrl_next, wind_state, wind_ned)
+
+
+def sim_step(p: VehicleParams, gains: Gains, cfg: VehicleConfig, s: SimState, ref: Reference) -> SimState:
+    """One 200 Hz step: controller, wind, vehicle (pure; vmap it for many vehicles)."""
+    return _physics_step(p, gains, cfg, s, *_features(gains, cfg, s, ref))
+
+
+def advance_steps(p: VehicleParams, gains: Gains, cfg: VehicleConfig, s: SimState, ref: Reference, n_steps: int):
+    """``n_steps`` of ``sim_step`` under a constant reference, as one ``lax.scan``.
+
+    Pipelined: each iteration finishes a step and computes the controller's features for the next, so the
+    features enter the next iteration's command as stored arrays (a loop boundary is one XLA does not fuse
+    across; fused, it re-computed the error state for each product of the gain schedule, 40% of a batched
+    step). The same arithmetic as repeated ``sim_step``; one feature update per call is not used."""
+
+    def body(carry, _):
+        state, features, ctrl_next = carry
+        state = _physics_step(p, gains, cfg, state, features, ctrl_next)
+        return (state, *_features(gains, cfg, state, ref)), None
+
+    carry, _ = jax.lax.scan(body, (s, *_features(gains, cfg, s, ref)), None, length=n_steps)
+    return carry[0]
 
 
 class VehicleSim:
@@ -130,6 +160,7 @@ class VehicleSim:
         self._advance = jax.jit(self._advance_impl, static_argnums=2)
         self._observe = jax.jit(self._observe_impl)
         self._advance_observe = jax.jit(self._advance_observe_impl, static_argnums=2)
+        self._advance_batch = jax.jit(self._advance_batch_impl, static_argnums=2)
 
     @property
     def hover_rotor_speed_rad_s(self) -> np.ndarray:
@@ -142,11 +173,35 @@ class VehicleSim:
         return sim_step(self.params, self.gains, self.config, s, ref)
 
     def _advance_impl(self, s: SimState, ref: Reference, n_steps: int) -> SimState:
-        return jax.lax.scan(lambda c, _: (self.step_fn(c, ref), None), s, None, length=n_steps)[0]
+        return advance_steps(self.params, self.gains, self.config, s, ref, n_steps)
 
     def advance(self, state: SimState, ref: Reference, n_steps: int) -> SimState:
         """Advance ``n_steps`` physics steps of ``dt_s`` under a constant reference (jitted, n_steps static)."""
         return self._advance(state, ref, int(n_steps))
+
+    @staticmethod
+    def stack(items):
+        """Stack equal pytrees (states or references) along a new leading batch axis."""
+        return jax.tree_util.tree_map(lambda *a: jnp.stack(a), *items)
+
+    def _advance_batch_impl(self, states: SimState, refs: Reference, n_steps: int) -> SimState:
+        last = lambda t: jax.tree_util.tree_map(lambda a: jnp.moveaxis(a, 0, -1), t)  # noqa: E731
+        first = lambda t: jax.tree_util.tree_map(lambda a: jnp.moveaxis(a, -1, 0), t)  # noqa: E731
+        return first(self._advance_impl(last(states), last(refs), n_steps))
+
+    def advance_batch(self, states: SimState, refs: Reference, n_steps: int) -> SimState:
+        """``advance`` for a batch: ``states`` and ``refs`` carry a leading batch axis of the same length
+        (``stack``; a single reference is broadcast). Jitted per (batch size, n_steps). With several JAX
+        devices (CPU cores made devices by XLA_FLAGS) and a batch they divide, each device runs a share."""
+        n = int(np.shape(states.step_index)[0])
+        if np.ndim(refs.yaw_rad) == 0:
+            refs = jax.tree_util.tree_map(lambda a: jnp.broadcast_to(a, (n, *np.shape(a))), refs)
+        devices = jax.devices()
+        if len(devices) > 1 and n % len(devices) == 0:
+            sharding = jax.sharding.NamedSharding(jax.sharding.Mesh(np.array(devices), ("batch",)),
+                                                  jax.sharding.PartitionSpec("batch"))  # fmt: skip
+            states, refs = jax.device_put((states, refs), sharding)
+        return self._advance_batch(states, refs, int(n_steps))
 
     def _advance_observe_impl(self, s: SimState, ref: Reference, n_steps: int) -> tuple[SimState, jnp.ndarray]:
         new = self._advance_impl(s, ref, n_steps)

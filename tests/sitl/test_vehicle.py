@@ -90,14 +90,64 @@ def _batch_inputs(sim, n):
     return states, refs
 
 
+def _assert_same_states(a, b):
+    for x, y in zip(jax.tree_util.tree_leaves(a), jax.tree_util.tree_leaves(b), strict=True):
+        assert x.shape == y.shape and x.dtype == y.dtype
+        np.testing.assert_allclose(np.asarray(x, float), np.asarray(y, float), rtol=1e-5, atol=1e-4)
+
+
 def test_vmap_over_64_vehicles_equals_single_runs(sim):
     states, refs = _batch_inputs(sim, 64)
-    stack = lambda xs: jax.tree_util.tree_map(lambda *a: jnp.stack(a), *xs)  # noqa: E731
-    batched = jax.jit(jax.vmap(lambda s, r: sim._advance_impl(s, r, CHUNK)))(stack(states), stack(refs))
-    singles = stack([sim.advance(s, r, CHUNK) for s, r in zip(states, refs, strict=True)])
-    for a, b in zip(jax.tree_util.tree_leaves(batched), jax.tree_util.tree_leaves(singles), strict=True):
-        np.testing.assert_allclose(np.asarray(a, float), np.asarray(b, float), rtol=1e-5, atol=1e-4)
+    batched = jax.jit(jax.vmap(lambda s, r: sim._advance_impl(s, r, CHUNK)))(sim.stack(states), sim.stack(refs))
+    singles = sim.stack([sim.advance(s, r, CHUNK) for s, r in zip(states, refs, strict=True)])
+    _assert_same_states(batched, singles)
     assert float(jnp.std(batched.vehicle.pos_ned_m[:, 2])) > 1.0  # the 64 really differ
+    # The fast batched path (batch-last layout) runs the same functions and agrees with both.
+    _assert_same_states(sim.advance_batch(sim.stack(states), sim.stack(refs), CHUNK), singles)
+
+
+def test_advance_batch_with_turbulence_and_one_shared_reference():
+    turb = VehicleSim(overrides={"wind.turbulence_sigma_m_s": 1.5})
+    states = [turb.hover_state([0.0, 0.0, -50.0 - i], 0.0, seed=i) for i in range(6)]
+    ref = Reference.velocity([1.0, 0.0, 0.5], yaw=0.0)
+    batched = turb.advance_batch(turb.stack(states), ref, 100)
+    singles = turb.stack([turb.advance(s, ref, 100) for s in states])
+    _assert_same_states(batched, singles)
+    assert np.array_equal(np.asarray(batched.wind.key), np.asarray(singles.wind.key))  # the seeds' streams
+    assert float(np.std(np.asarray(batched.wind_ned_m_s[:, 0]))) > 0.01  # six different gust histories
+
+
+_SPLIT_RUN = """
+import json, sys
+import jax, numpy as np
+from sitl.vehicle import Reference, VehicleSim
+sim = VehicleSim()
+states = sim.stack([sim.hover_state([0.0, 0.0, -30.0 - i], 0.1 * i) for i in range(8)])
+refs = sim.stack([Reference.velocity([0.5 * i - 2.0, 1.0, 0.2], yaw=0.0) for i in range(8)])
+out = sim.advance_batch(states, refs, 50)
+print(json.dumps({"devices": len(jax.devices()), "shards": len(out.vehicle.pos_ned_m.sharding.device_set),
+                  "pos": np.asarray(out.vehicle.pos_ned_m).tolist()}))
+"""
+
+
+def test_advance_batch_splits_over_several_cpu_devices(tmp_path):
+    """With two CPU devices the batch runs in two shards and gives the one-device numbers."""
+    import json
+    import os
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[2]
+    results = []
+    for flags in ("", "--xla_force_host_platform_device_count=2"):
+        env = dict(os.environ, XLA_FLAGS=flags, PYTHONPATH=str(root))
+        out = subprocess.run([sys.executable, "-c", _SPLIT_RUN], env=env, capture_output=True, text=True, timeout=300)
+        assert out.returncode == 0, out.stderr[-2000:]
+        results.append(json.loads(out.stdout.strip().splitlines()[-1]))
+    one, two = results
+    assert (one["devices"], one["shards"]) == (1, 1) and (two["devices"], two["shards"]) == (2, 2)
+    np.testing.assert_allclose(two["pos"], one["pos"], rtol=1e-5, atol=1e-4)
 
 
 def test_runs_are_bit_for_bit_repeatable(sim):
