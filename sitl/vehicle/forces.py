@@ -18,8 +18,8 @@ vehicle and ``(3, n)`` for n vehicles laid out batch-last, per-rotor quantities 
 batch-last array of vehicles (the fast batched path: every elementwise op runs over n contiguous values,
 every constant map is one ``(k, m) x (m, n)`` product) and also work under ``jax.vmap``. Moving between
 [v, omega] and the per-point quantities goes through constant matrices precomputed in params.py
-(``*_in``/``*_out``). On the 2-core CPU the batch-last layout ran the 1000-vehicle step 3x faster than
-``jax.vmap`` over the per-vehicle layout, where XLA loops over (1000, 3)-shaped arrays with a minor axis of 3.
+(``*_in``/``*_out``). On the 2-core CPU the batch-last layout ran the 1000-vehicle step 2.4x faster than
+``jax.vmap`` of the same functions, where XLA loops over (1000, 3)-shaped arrays with a minor axis of 3.
 """
 
 from __future__ import annotations
