@@ -35,7 +35,7 @@ sys.path.insert(0, str(REPO))
 import cv2  # noqa: E402
 import numpy as np  # noqa: E402
 
-from sitl.camera import Camera, Condition, load_camera_config, quat_from_euler  # noqa: E402
+from sitl.camera import Camera, Condition, euler_to_quat, load_camera_config  # noqa: E402
 from sitl.world import get_world, load_world_config  # noqa: E402
 
 TARGETS_FPS = {"day": 100.0, "night_rain": 50.0}
@@ -49,7 +49,7 @@ def trajectory(n: int) -> list[tuple]:
         a = i / max(n - 1, 1)
         alt = 120.0 * (1 - a) + 5.0 * a
         pos = [30.0 * (1 - a), 25.0 * (1 - a), -alt]
-        q = quat_from_euler(*np.deg2rad(rng.normal(0.0, 4.0, 3)) + [0.0, 0.0, 0.4])
+        q = euler_to_quat(*np.deg2rad(rng.normal(0.0, 4.0, 3)) + [0.0, 0.0, 0.4])
         out.append((pos, q, [-0.8, -0.7, 1.0], rng.normal(0.0, 0.15, 3), 0.1 * i))
     return out
 

@@ -14,6 +14,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from msgs import attitude
+from msgs.attitude import quat_to_rot
+
 
 @dataclass(frozen=True)
 class Intrinsics:
@@ -31,33 +34,10 @@ class Intrinsics:
             raise ValueError(f"Intrinsics: fx, fy and the image size must be positive, got {self}")
 
 
-def quat_to_rot(q_wxyz: tuple[float, float, float, float] | np.ndarray) -> np.ndarray:
-    """Body-to-NED rotation matrix of a unit quaternion (scalar first); normalises the input."""
-    q = np.asarray(q_wxyz, dtype=float)
-    n = np.linalg.norm(q)
-    if not np.isfinite(n) or n < 1e-9:
-        raise ValueError(f"quat_to_rot: not a valid quaternion {q_wxyz!r}")
-    w, x, y, z = q / n
-    return np.array(
-        [
-            [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
-            [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
-            [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
-        ]
-    )
-
-
 def euler_to_quat(roll_rad: float, pitch_rad: float, yaw_rad: float) -> tuple[float, float, float, float]:
-    """ZYX (yaw, pitch, roll) Euler angles -> quaternion wxyz, the aerospace convention."""
-    cr, sr = np.cos(roll_rad / 2), np.sin(roll_rad / 2)
-    cp, sp = np.cos(pitch_rad / 2), np.sin(pitch_rad / 2)
-    cy, sy = np.cos(yaw_rad / 2), np.sin(yaw_rad / 2)
-    return (
-        float(cr * cp * cy + sr * sp * sy),
-        float(sr * cp * cy - cr * sp * sy),
-        float(cr * sp * cy + sr * cp * sy),
-        float(cr * cp * sy - sr * sp * cy),
-    )
+    """ZYX (yaw, pitch, roll) Euler angles -> quaternion wxyz, the aerospace convention, as a tuple."""
+    w, x, y, z = attitude.euler_to_quat(roll_rad, pitch_rad, yaw_rad)
+    return float(w), float(x), float(y), float(z)
 
 
 def yaw_of(q_wxyz: tuple[float, float, float, float]) -> float:

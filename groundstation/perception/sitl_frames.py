@@ -37,7 +37,7 @@ def sample_poses(n: int, band_m: tuple[float, float], seed: int) -> list[tuple[n
 def evaluate_on_sitl_frames(detector, conditions: list[str], frames_per_band: int, seed: int = 0,
                             bands_m: tuple[tuple[float, float], ...] = ALTITUDE_BANDS_M) -> dict:
     """{condition: {band: {frames_in_view, recall, mean_confidence}}, plus an 'all' band per condition."""
-    from sitl.camera import Camera, quat_from_euler  # deferred: see the module docstring
+    from sitl.camera import Camera, euler_to_quat  # deferred: see the module docstring
 
     cam = Camera.from_config(condition=conditions[0], seed=seed)
     results: dict[str, dict] = {}
@@ -47,7 +47,7 @@ def evaluate_on_sitl_frames(detector, conditions: list[str], frames_per_band: in
         for band in bands_m:
             hits, confs = [], []
             for k, (pos, yaw) in enumerate(sample_poses(frames_per_band, band, seed)):
-                frame = cam.render(pos, quat_from_euler(0.0, 0.0, yaw), np.zeros(3), np.zeros(3), 0.1 * k)
+                frame = cam.render(pos, euler_to_quat(0.0, 0.0, yaw), np.zeros(3), np.zeros(3), 0.1 * k)
                 if frame.pad_box_px is None:
                     continue
                 dets = detector.detect(frame.image_bgr)

@@ -6,7 +6,7 @@ Public API (interface 2): ``Camera.from_config(...)``, ``cam.set_condition(name,
 """
 
 from sitl.camera.config import CameraConfig, Condition, ConditionConfig, load_camera_config, load_condition
-from sitl.camera.geometry import CameraPose, Pinhole, quat_from_euler
+from sitl.camera.geometry import CameraPose, Pinhole, euler_to_quat
 from sitl.camera.renderer import Camera, RenderedFrame
 
 __all__ = [
@@ -19,5 +19,5 @@ __all__ = [
     "RenderedFrame",
     "load_camera_config",
     "load_condition",
-    "quat_from_euler",
+    "euler_to_quat",
 ]

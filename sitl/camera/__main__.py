@@ -18,7 +18,7 @@ import cv2
 import numpy as np
 
 from sitl.camera.config import Condition
-from sitl.camera.geometry import quat_from_euler
+from sitl.camera.geometry import euler_to_quat
 from sitl.camera.renderer import Camera
 
 GRID_ALTITUDES_M = (20.0, 60.0, 120.0)
@@ -110,7 +110,7 @@ def _camera(args, condition: str) -> Camera:
 def snapshot(args) -> int:
     cam = _camera(args, args.condition)
     n, e, d, roll, pitch, yaw = args.pose
-    q = quat_from_euler(*np.deg2rad([roll, pitch, yaw]))
+    q = euler_to_quat(*np.deg2rad([roll, pitch, yaw]))
     frame = cam.render([n, e, d], q, args.vel, [0.0, 0.0, 0.0], args.t)
     img = frame.image_bgr.copy()
     if args.box and frame.pad_box_px is not None:
@@ -130,7 +130,7 @@ def snapshot(args) -> int:
 def grid_image(cam: Camera, scale: float) -> np.ndarray:
     """Rows: conditions; columns: 20, 60, 120 m above ground, pad off-centre, slight attitude."""
     rows = []
-    q = quat_from_euler(*np.deg2rad([2.0, -3.0, 20.0]))
+    q = euler_to_quat(*np.deg2rad([2.0, -3.0, 20.0]))
     for cond in Condition:
         cam.set_condition(cond, 0)
         tiles = []

@@ -12,6 +12,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from msgs.attitude import euler_to_quat, quat_to_rot
+
+__all__ = ["CameraPose", "Pinhole", "euler_to_quat", "polygon_box", "quat_to_rot", "rodrigues", "warp_matrix"]
+
 # camera axes expressed in body axes: rows are camera x, y, z
 R_CAM_FROM_BODY = np.array([[0.0, 1.0, 0.0], [-1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])
 _HALF_PIXEL = np.array([[1.0, 0.0, -0.5], [0.0, 1.0, -0.5], [0.0, 0.0, 1.0]])
@@ -43,37 +47,6 @@ class Pinhole:
         uu, vv = np.meshgrid((u - self.cx) / self.fx, (v - self.cy) / self.fy)
         rays = np.stack([uu, vv, np.ones_like(uu)], axis=-1)
         return (rays / np.linalg.norm(rays, axis=-1, keepdims=True)).astype(np.float32)
-
-
-def rot_ned_from_body(quat_wxyz) -> np.ndarray:
-    """Rotation matrix of a unit quaternion (scalar first) taking body vectors to NED."""
-    q = np.asarray(quat_wxyz, dtype=np.float64)
-    norm = np.linalg.norm(q)
-    if not np.isfinite(norm) or norm < 1e-9:
-        raise ValueError(f"quat_wxyz must be a finite non-zero quaternion, got {quat_wxyz!r}")
-    w, x, y, z = q / norm
-    return np.array(
-        [
-            [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
-            [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
-            [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
-        ]
-    )
-
-
-def quat_from_euler(roll_rad: float, pitch_rad: float, yaw_rad: float) -> np.ndarray:
-    """Scalar-first quaternion of ZYX (yaw, pitch, roll) Euler angles."""
-    cr, sr = np.cos(roll_rad / 2), np.sin(roll_rad / 2)
-    cp, sp = np.cos(pitch_rad / 2), np.sin(pitch_rad / 2)
-    cy, sy = np.cos(yaw_rad / 2), np.sin(yaw_rad / 2)
-    return np.array(
-        [
-            cr * cp * cy + sr * sp * sy,
-            sr * cp * cy - cr * sp * sy,
-            cr * sp * cy + sr * cp * sy,
-            cr * cp * sy - sr * sp * cy,
-        ]
-    )
 
 
 def rodrigues(omega: np.ndarray, dt_s: float) -> np.ndarray:

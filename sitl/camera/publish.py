@@ -15,7 +15,7 @@ import numpy as np
 import zenoh
 
 from msgs.keys import Keys
-from sitl.camera.geometry import quat_from_euler
+from sitl.camera.geometry import euler_to_quat
 from sitl.camera.renderer import Camera
 
 log = logging.getLogger(__name__)
@@ -53,7 +53,7 @@ class PublishPlan:
 def publish(cam: Camera, session: zenoh.Session, plan: PublishPlan) -> int:
     """Render and publish ``plan.frames`` frames; returns how many were sent."""
     pub = session.declare_publisher(plan.key, express=True)
-    q = quat_from_euler(*np.deg2rad(plan.euler_deg))
+    q = euler_to_quat(*np.deg2rad(plan.euler_deg))
     period = 1.0 / plan.rate_hz
     sent = 0
     try:

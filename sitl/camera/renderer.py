@@ -20,7 +20,7 @@ import numpy as np
 from msgs.camera import CameraHeader
 from sitl.camera import effects as fx
 from sitl.camera.config import CameraConfig, Condition, ConditionConfig, load_camera_config, load_condition
-from sitl.camera.geometry import CameraPose, Pinhole, polygon_box, rodrigues, rot_ned_from_body, warp_matrix
+from sitl.camera.geometry import CameraPose, Pinhole, polygon_box, quat_to_rot, rodrigues, warp_matrix
 from sitl.world import Illumination, LitPyramid, World, get_world, light_world, load_world_config
 
 log = logging.getLogger(__name__)
@@ -124,7 +124,7 @@ class Camera:
 
     def pose(self, pos_ned_m, quat_wxyz) -> CameraPose:
         return CameraPose.of_vehicle(
-            _vec(pos_ned_m, 3, "pos_ned_m"), rot_ned_from_body(quat_wxyz), self.cfg.mount_body_m
+            _vec(pos_ned_m, 3, "pos_ned_m"), quat_to_rot(quat_wxyz, "quat_wxyz"), self.cfg.mount_body_m
         )
 
     def pad_box(self, pos_ned_m, quat_wxyz) -> tuple[float, float, float, float] | None:
@@ -135,7 +135,7 @@ class Camera:
         """The frame at sim time ``t_s`` seen from this vehicle state (NED m, m/s; body rad/s)."""
         st = self._state
         assert st is not None
-        r_nb = rot_ned_from_body(quat_wxyz)
+        r_nb = quat_to_rot(quat_wxyz, "quat_wxyz")
         pos = _vec(pos_ned_m, 3, "pos_ned_m")
         pose = CameraPose.of_vehicle(pos, r_nb, self.cfg.mount_body_m)
         rng = np.random.default_rng([st.seed, int(round(max(float(t_s), 0.0) * 1e6))])

@@ -38,7 +38,7 @@ from msgs.config import FrozenConfig, load_config
 from msgs.keys import Keys, instance_ports
 from msgs.sim import SimTruth
 from sitl.autopilot.modes import decode_custom_mode, mode_from_px4
-from sitl.camera.geometry import quat_from_euler
+from sitl.camera.geometry import euler_to_quat
 
 os.environ.setdefault("MAVLINK20", "1")  # before pymavlink is imported: PX4 speaks MAVLink 2
 log = logging.getLogger(__name__)
@@ -178,7 +178,7 @@ class PoseStream:
     def _on_attitude(self, m, wall_s: float) -> None:
         if wall_s - self._quat_seen_wall_s < 1.0:  # the quaternion stream is alive: it is the one we use
             return
-        q = quat_from_euler(m.roll, m.pitch, m.yaw)
+        q = euler_to_quat(m.roll, m.pitch, m.yaw)
         self._push("att", m.time_boot_ms * 1e-3, wall_s, [*q, m.rollspeed, m.pitchspeed, m.yawspeed])
 
     def _on_heartbeat(self, m, wall_s: float) -> None:

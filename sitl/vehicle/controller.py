@@ -213,9 +213,9 @@ def _velocity_demand(lim: LimitsConfig, ref: Reference, x_pos, v_ned, v_cmd_prev
 class ControlFeatures(NamedTuple):
     """One controller update up to the scheduled product: the LQR error state and the schedule weights.
 
-    ``control`` is ``command(control_features(...))``. They are separate so that a stepping loop can
-    compute the features at the end of one step and the command at the start of the next
-    (``sim.VehicleSim.advance``): the features then cross the loop boundary as stored arrays."""
+    A controller update is ``command(gains, control_features(...)[0])``. The two are separate so that a
+    stepping loop can compute the features at the end of one step and the command at the start of the
+    next (``sim.advance_steps``): the features then cross the loop boundary as stored arrays."""
 
     dx: jnp.ndarray  # (13, *batch) velocity, rate and attitude errors, integrators
     w_fwd: jnp.ndarray  # (nf, *batch) weights over the forward-speed grid
@@ -274,16 +274,3 @@ def command(gains: Gains, f: ControlFeatures) -> ActuatorCommand:
         rotor_rad_s=jnp.where(f.motors_on, u[:N_ROTOR], 0.0), surface_rad=jnp.where(f.motors_on, u[N_ROTOR:], 0.0)
     )
 
-
-def control(
-    gains: Gains,
-    lim: LimitsConfig,
-    integ_limit: float,
-    x: VehicleState,
-    cs: ControllerState,
-    ref: Reference,
-    dt: float,
-) -> tuple[ActuatorCommand, ControllerState]:
-    """One controller update (zero-order hold over the physics step)."""
-    features, cs_next = control_features(gains, lim, integ_limit, x, cs, ref, dt)
-    return command(gains, features), cs_next

@@ -55,18 +55,15 @@ def rigid_body_rates(p: VehicleParams, x: VehicleState, force_b, moment_b):
     return mat_vec(dcm, v), v_dot, q_dot, w_dot
 
 
+def _loads(p: VehicleParams, x: VehicleState, wind_ned):
+    return total_loads(
+        p, x.pos_ned_m, x.vel_body_m_s, x.quat_wxyz, x.omega_body_rad_s, x.rotor_rad_s, x.surface_rad, wind_ned
+    )
+
+
 def derivative(p: VehicleParams, x: VehicleState, cmd: ActuatorCommand, wind_ned) -> VehicleState:
     """Continuous-time state derivative."""
-    force_b, moment_b = total_loads(
-        p,
-        x.pos_ned_m,
-        x.vel_body_m_s,
-        x.quat_wxyz,
-        x.omega_body_rad_s,
-        x.rotor_rad_s,
-        x.surface_rad,
-        wind_ned,
-    )
+    force_b, moment_b = _loads(p, x, wind_ned)
     p_dot, v_dot, q_dot, w_dot = rigid_body_rates(p, x, force_b, moment_b)
     rotor_dot = (jnp.clip(cmd.rotor_rad_s, 0.0, p.rotor_max_rad_s) - x.rotor_rad_s) / p.rotor_tau_s
     surf_target = jnp.clip(cmd.surface_rad, -p.surface_max, p.surface_max)
@@ -97,14 +94,4 @@ def step(p: VehicleParams, x: VehicleState, cmd: ActuatorCommand, wind_ned, dt: 
 
 def specific_force_body(p: VehicleParams, x: VehicleState, wind_ned) -> jnp.ndarray:
     """What an accelerometer at the CG reads: non-gravity force over mass, body axes (m/s^2)."""
-    force_b, _ = total_loads(
-        p,
-        x.pos_ned_m,
-        x.vel_body_m_s,
-        x.quat_wxyz,
-        x.omega_body_rad_s,
-        x.rotor_rad_s,
-        x.surface_rad,
-        wind_ned,
-    )
-    return force_b / p.mass_kg
+    return _loads(p, x, wind_ned)[0] / p.mass_kg

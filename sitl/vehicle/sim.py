@@ -24,6 +24,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from msgs.attitude import euler_to_quat
 from sitl.vehicle import controller as ctl
 from sitl.vehicle.config import VehicleConfig, load_vehicle_config
 from sitl.vehicle.controller import ControllerState, Gains, Reference
@@ -31,12 +32,11 @@ from sitl.vehicle.dynamics import VehicleState, specific_force_body, step
 from sitl.vehicle.environment import WindState, advance_wind, init_wind
 from sitl.vehicle.forces import mat_t_vec, quat_to_dcm, sum0
 from sitl.vehicle.params import VehicleParams, make_params
-from sitl.vehicle.trim import euler_to_quat
 
 log = logging.getLogger(__name__)
 
 CACHE_DIR = Path(os.environ.get("VTOL_CACHE_DIR", Path.home() / ".cache" / "vtol-landing"))
-_SOURCES = ("config.py", "params.py", "forces.py", "trim.py", "controller.py")
+_SOURCES = ("config.py", "params.py", "forces.py", "trim.py", "controller.py", "../../msgs/attitude.py")  # the design's
 
 
 def enable_compilation_cache() -> None:

@@ -18,6 +18,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from msgs.attitude import euler_to_quat
 from sitl.vehicle.forces import total_loads
 from sitl.vehicle.params import VehicleParams
 
@@ -27,21 +28,6 @@ N_ROTOR, N_SURF = 9, 5
 N_INPUT = N_ROTOR + N_SURF
 _TRIM_ALT_M = 10.0  # trim and linearise near the landing height, gear clear of the ground
 _UNKNOWN_WEIGHT = np.array([1e4, 1e4] + [1e-4] * 8 + [3e-4] + [1.0] * N_SURF)  # roll, pitch, rotors, surfaces
-
-
-def euler_to_quat(roll, pitch, yaw):
-    """ZYX Euler angles (rad) to a unit quaternion (w, x, y, z)."""
-    cr, sr = jnp.cos(roll / 2), jnp.sin(roll / 2)
-    cp, sp = jnp.cos(pitch / 2), jnp.sin(pitch / 2)
-    cy, sy = jnp.cos(yaw / 2), jnp.sin(yaw / 2)
-    return jnp.array(
-        [
-            cr * cp * cy + sr * sp * sy,
-            sr * cp * cy - cr * sp * sy,
-            cr * sp * cy + sr * cp * sy,
-            cr * cp * sy - sr * sp * cy,
-        ]
-    )
 
 
 def euler_dcm(roll, pitch, yaw):
@@ -71,7 +57,7 @@ def design_dynamics(p: VehicleParams, x: jnp.ndarray, u: jnp.ndarray) -> jnp.nda
     v_body = dcm.T @ v_ned
     pos = jnp.array([0.0, 0.0, -_TRIM_ALT_M])
     force, moment = total_loads(
-        p, pos, v_body, euler_to_quat(roll, pitch, yaw), omega, u[:N_ROTOR], u[N_ROTOR:], jnp.zeros(3)
+        p, pos, v_body, euler_to_quat(roll, pitch, yaw, xp=jnp), omega, u[:N_ROTOR], u[N_ROTOR:], jnp.zeros(3)
     )
     a_ned = dcm @ force / p.mass_kg + jnp.array([0.0, 0.0, p.gravity_m_s2])
     w_dot = p.inertia_inv @ (moment - jnp.cross(omega, p.inertia_kgm2 @ omega))

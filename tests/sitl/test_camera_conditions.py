@@ -12,9 +12,9 @@ import pytest
 
 from msgs.camera import CameraHeader
 from msgs.config import ConfigError
-from sitl.camera import Camera, Condition, load_condition, quat_from_euler
+from sitl.camera import Camera, Condition, euler_to_quat, load_condition
 
-POSE = ([5.0, -3.0, -60.0], quat_from_euler(0.0, 0.0, 0.3))
+POSE = ([5.0, -3.0, -60.0], euler_to_quat(0.0, 0.0, 0.3))
 STILL = ([0.0, 0.0, 0.0], [0.0, 0.0, 0.0])
 
 
@@ -89,7 +89,7 @@ def test_same_seed_same_frame_other_seed_other_noise(cam):
 
 def test_pitch_rate_blurs_along_the_image_vertical(cam):
     """At dusk the exposure is ~20 ms: a 1 rad/s pitch rate smears ~4 px along image y (body x)."""
-    pose = ([5.0, -3.0, -20.0], quat_from_euler(0.0, 0.0, 0.0))
+    pose = ([5.0, -3.0, -20.0], euler_to_quat(0.0, 0.0, 0.0))
     still = _gray(_frame(cam, "dusk", pose=pose))
     moving = _gray(_frame(cam, "dusk", pose=pose, motion=([0.0, 0.0, 0.0], [0.0, 1.0, 0.0])))
     gy = lambda g: float(np.mean(np.diff(g, axis=0) ** 2))  # noqa: E731
@@ -133,7 +133,7 @@ def test_night_lamps_bloom(cam, tmp_path):
     (tmp_path / "night.yaml").write_text(yaml.safe_dump(night))
     (tmp_path / "night_no_glare.yaml").write_text(yaml.safe_dump({**night, "bloom_strength": 0.0}))
     other = Camera(cam.cfg, cam.world, "night", 0, conditions_dir=tmp_path)
-    pose = ([3.0, -2.0, -20.0], quat_from_euler(0.0, 0.0, 0.2))
+    pose = ([3.0, -2.0, -20.0], euler_to_quat(0.0, 0.0, 0.2))
     bright = lambda f: int((f.image_bgr.max(axis=2) > 200).sum())  # noqa: E731
     with_glare = bright(other.render(pose[0], pose[1], *STILL, 1.0))
     other.set_condition("night_no_glare", 0)

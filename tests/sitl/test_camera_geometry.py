@@ -10,7 +10,7 @@ import cv2
 import numpy as np
 import pytest
 
-from sitl.camera import Camera, load_camera_config, quat_from_euler
+from sitl.camera import Camera, euler_to_quat, load_camera_config
 from sitl.world import get_world, load_world_config
 
 CLEAN = """
@@ -40,7 +40,7 @@ def cam(tmp_path_factory) -> Camera:
 
 def _tlof_mask(cam: Camera, pos, euler_deg) -> tuple[np.ndarray, object]:
     """Pixels of the dark grey touchdown surface: darker than halfway to the light apron, and not green."""
-    q = quat_from_euler(*np.deg2rad(euler_deg))
+    q = euler_to_quat(*np.deg2rad(euler_deg))
     frame = cam.render(pos, q, [0, 0, 0], [0, 0, 0], 0.0)
     bgr = frame.image_bgr.astype(np.float32)
     gray = bgr.mean(axis=2)
@@ -92,8 +92,8 @@ def test_truth_box_matches_rendered_pad_extent(cam):
 
 
 def test_image_top_is_the_nose(cam):
-    q_north = quat_from_euler(0.0, 0.0, 0.0)
-    q_east = quat_from_euler(0.0, 0.0, np.pi / 2)
+    q_north = euler_to_quat(0.0, 0.0, 0.0)
+    q_east = euler_to_quat(0.0, 0.0, np.pi / 2)
     box = cam.pad_box([-15.0, 0.0, -40.0], q_north)  # pad 15 m ahead of a north-facing vehicle
     assert box is not None and (box[1] + box[3]) / 2 < cam.pinhole.cy - 50
     box = cam.pad_box([-15.0, 0.0, -40.0], q_east)  # facing east, the pad (north) is on the left
@@ -101,9 +101,9 @@ def test_image_top_is_the_nose(cam):
 
 
 def test_pad_out_of_view_gives_no_box(cam):
-    q = quat_from_euler(0.0, 0.0, 0.0)
+    q = euler_to_quat(0.0, 0.0, 0.0)
     assert cam.render([200.0, 0.0, -20.0], q, [0, 0, 0], [0, 0, 0], 0.0).pad_box_px is None
-    assert cam.pad_box([0.0, 0.0, -20.0], quat_from_euler(0.0, np.deg2rad(120.0), 0.0)) is None
+    assert cam.pad_box([0.0, 0.0, -20.0], euler_to_quat(0.0, np.deg2rad(120.0), 0.0)) is None
 
 
 def test_bad_pose_is_refused_with_a_clear_error(cam):

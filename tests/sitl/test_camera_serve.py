@@ -27,7 +27,7 @@ from pymavlink import mavutil  # noqa: E402
 from msgs.camera import CameraFrame  # noqa: E402
 from msgs.keys import Keys  # noqa: E402
 from msgs.sim import SimTruth  # noqa: E402
-from sitl.camera.geometry import quat_from_euler  # noqa: E402
+from sitl.camera.geometry import euler_to_quat  # noqa: E402
 from sitl.camera.publish import zenoh_config  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -111,7 +111,7 @@ class ScriptedAutopilot:
         self.conn = mavutil.mavlink_connection(f"udpout:127.0.0.1:{port}", source_system=1, source_component=1,
                                                dialect="common")  # fmt: skip
         self.t0 = time.monotonic()
-        self.q = quat_from_euler(0.0, 0.0, np.deg2rad(30.0))
+        self.q = euler_to_quat(0.0, 0.0, np.deg2rad(30.0))
         self.last_ms = 0
 
     def poses(self, duration_s: float) -> None:

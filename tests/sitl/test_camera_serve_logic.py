@@ -13,7 +13,7 @@ import pytest
 from pymavlink.dialects.v20 import common as mavlink2
 
 from msgs.config import ConfigError
-from sitl.camera.geometry import quat_from_euler
+from sitl.camera.geometry import euler_to_quat
 from sitl.camera.serve import PoseStream, load_serve_config, truth_from
 
 PERIOD_S = 0.1
@@ -33,7 +33,7 @@ class Wire:
 def feed_pose(
     stream: PoseStream, wire: Wire, t_ms: int, north_m: float, yaw_rad: float, wall_s: float
 ) -> None:
-    q = quat_from_euler(0.0, 0.0, yaw_rad)
+    q = euler_to_quat(0.0, 0.0, yaw_rad)
     stream.on_message(
         wire(wire.tx.local_position_ned_encode(t_ms, north_m, 0.0, -20.0, 2.0, 0.0, 0.0)), wall_s
     )
@@ -84,7 +84,7 @@ def test_other_systems_invalid_values_and_telemetry_truth():
     s.on_message(w(w.tx.extended_sys_state_encode(3, 1)), 0.0)
     tr = truth_from(s, (0.0, 0.0, 0.0), None, None, "day")
     assert tr.pos_ned_m == pytest.approx((3.0, -2.0, -1.2)) and tr.landed and tr.armed and tr.mode == "hold"
-    assert np.allclose(tr.quat_wxyz, quat_from_euler(0.0, 0.0, 0.5))
+    assert np.allclose(tr.quat_wxyz, euler_to_quat(0.0, 0.0, 0.5))
 
 
 def test_config_errors_name_the_field():
