@@ -4,8 +4,8 @@ The SITL calls ``advance(state, ref, n_steps)`` (a jitted ``lax.scan``). Analyse
 ``advance_batch`` on states stacked along a leading axis (``stack``): the same step functions run on the
 batch laid out batch-last (forces.py says why), and the batch is split over the CPU devices if the
 process has several (``XLA_FLAGS=--xla_force_host_platform_device_count=N``). ``jax.vmap`` of
-``step_fn`` or ``advance`` gives the same numbers, at a third of the speed. Designed gains are cached on disk keyed by a hash of the config and
-the model sources, and JAX's persistent compilation cache is enabled, so a fresh process starts fast.
+``step_fn`` or ``advance`` gives the same numbers at 2.4x the cost. Designed gains are cached on disk
+keyed by a hash of the config and the model sources, and JAX's persistent compilation cache is enabled, so a fresh process starts fast.
 Numbers are float32 (JAX's default, faster than float64 on CPU); time is kept as an int32 step count so
 it does not drift, and the hover-hold test (< 0.1 m in 30 s) passes with metres of margin over rounding.
 """
@@ -36,7 +36,8 @@ from sitl.vehicle.params import VehicleParams, make_params
 log = logging.getLogger(__name__)
 
 CACHE_DIR = Path(os.environ.get("VTOL_CACHE_DIR", Path.home() / ".cache" / "vtol-landing"))
-_SOURCES = ("config.py", "params.py", "forces.py", "trim.py", "controller.py", "../../msgs/attitude.py")  # the design's
+# What the gain design reads (the trim solver takes its Euler-to-quaternion from msgs/attitude.py).
+_SOURCES = ("config.py", "params.py", "forces.py", "trim.py", "controller.py", "../../msgs/attitude.py")
 
 
 def enable_compilation_cache() -> None:
@@ -193,9 +194,16 @@ class VehicleSim:
         """``advance`` for a batch: ``states`` and ``refs`` carry a leading batch axis of the same length
         (``stack``; a single reference is broadcast). Jitted per (batch size, n_steps). With several JAX
         devices (CPU cores made devices by XLA_FLAGS) and a batch they divide, each device runs a share."""
+        if np.ndim(states.step_index) != 1:
+            raise ValueError(
+                f"advance_batch: states need one leading batch axis (VehicleSim.stack), got step_index of "
+                f"shape {np.shape(states.step_index)}"
+            )
         n = int(np.shape(states.step_index)[0])
         if np.ndim(refs.yaw_rad) == 0:
             refs = jax.tree_util.tree_map(lambda a: jnp.broadcast_to(a, (n, *np.shape(a))), refs)
+        elif np.shape(refs.yaw_rad) != (n,):
+            raise ValueError(f"advance_batch: {n} states but references for {np.shape(refs.yaw_rad)} vehicles")
         devices = jax.devices()
         if len(devices) > 1 and n % len(devices) == 0:
             sharding = jax.sharding.NamedSharding(jax.sharding.Mesh(np.array(devices), ("batch",)),

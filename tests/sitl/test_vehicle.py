@@ -117,6 +117,15 @@ def test_advance_batch_with_turbulence_and_one_shared_reference():
     assert float(np.std(np.asarray(batched.wind_ned_m_s[:, 0]))) > 0.01  # six different gust histories
 
 
+def test_advance_batch_refuses_unbatched_or_mismatched_inputs(sim):
+    one = sim.hover_state([0.0, 0.0, -30.0], 0.0)
+    ref = Reference.velocity([1.0, 0.0, 0.0], yaw=0.0)
+    with pytest.raises(ValueError, match="leading batch axis"):
+        sim.advance_batch(one, ref, 10)
+    with pytest.raises(ValueError, match="3 states but references for"):
+        sim.advance_batch(sim.stack([one] * 3), sim.stack([ref] * 2), 10)
+
+
 _SPLIT_RUN = """
 import json, sys
 import jax, numpy as np
