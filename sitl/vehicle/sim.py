@@ -5,8 +5,8 @@ The SITL calls ``advance(state, ref, n_steps)`` (a jitted ``lax.scan``). Analyse
 batch laid out batch-last (forces.py says why), and the batch is split over the CPU devices if the
 process has several (``XLA_FLAGS=--xla_force_host_platform_device_count=N``). ``jax.vmap`` of
 ``step_fn`` or ``advance`` gives the same numbers at 2.4x the cost. Designed gains are cached on disk
-keyed by a hash of the config and the model sources, and JAX's persistent compilation cache is enabled, so a fresh process starts fast.
-Numbers are float32 (JAX's default, faster than float64 on CPU); time is kept as an int32 step count so
+keyed by a hash of the config and the model sources, and JAX's persistent compilation cache is enabled,
+so a fresh process starts fast. Numbers are float32 (JAX's default, faster than float64 on CPU); time is kept as an int32 step count so
 it does not drift, and the hover-hold test (< 0.1 m in 30 s) passes with metres of margin over rounding.
 """
 
