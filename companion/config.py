@@ -93,10 +93,10 @@ class ControlConfig(FrozenConfig):
     touchdown_speed_m_s: float = Field(0.5, gt=0, le=5, description="final descent rate at touchdown [m/s]")
     flare_range_m: float = Field(4.0, ge=0, le=50, description="slow down linearly below this range [m]")
     blind_final_max_height_m: float = Field(
-        20.0, ge=0, le=200, description="target lost while aligned below this height -> final descent [m]"
+        30.0, ge=0, le=200, description="target lost while aligned below this height -> final descent [m]"
     )
     final_handover_height_m: float = Field(
-        20.0, ge=0, le=200, description="aligned at or below this height -> final descent on the pad "
+        30.0, ge=0, le=200, description="aligned at or below this height -> final descent on the pad "
         "estimate, the detector no longer steering (0: only when the box overflows the frame) [m]",
     )
     touchdown_range_m: float = Field(0.6, ge=0, le=20, description="rangefinder reading at touchdown [m]")

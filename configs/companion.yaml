@@ -35,8 +35,9 @@ control:
   touchdown_range_m: 0.6
   touchdown_speed_m_s: 0.5
   flare_range_m: 4.0
-  blind_final_max_height_m: 20.0
-  final_handover_height_m: 20.0   # aligned this low: final descent on the pad estimate (the detector is weak nearer)
+  blind_final_max_height_m: 30.0  # lost this low while aligned: final descent on the last pad estimate
+  final_handover_height_m: 30.0   # aligned this low: final descent on the pad estimate (the detector is weak
+                                  # nearer: by day it fools itself below ~15 m, at night it loses the pad at ~25 m)
   pad_estimate_alpha: 0.3
 mission:
   auto_land: false

@@ -29,13 +29,16 @@ HEARTBEAT_PERIOD_S = 1.0
 
 
 class GcsLink:
-    """Listen on ``127.0.0.1:port`` for the autopilot, record to a .tlog, send heartbeats; a thread."""
+    """Listen on ``127.0.0.1:port`` for the autopilot, record to a .tlog, send heartbeats; a thread.
+
+    ``port=0`` binds a free port chosen by the OS (read it from ``.port``): no window in which another
+    process can take a port that was only reported free."""
 
     def __init__(self, port: int, tlog_path: str | Path | None = None):
-        self.port = port
         self._conn = mavutil.mavlink_connection(
             f"udpin:127.0.0.1:{port}", source_system=GCS_SYSID, source_component=GCS_COMPID
         )
+        self.port = int(self._conn.port.getsockname()[1])
         self._lock = threading.Lock()
         self._file: BinaryIO | None = None
         self._stop = threading.Event()

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from pydantic import Field, field_validator
+from pydantic import Field, field_validator, model_validator
 
 from msgs.config import FrozenConfig, load_config
 
@@ -30,6 +30,10 @@ class DetectorConfig(FrozenConfig):
     max_detections: int = Field(10, ge=1, le=1000, description="detections returned per image")
     num_threads: int = Field(2, ge=1, le=64, description="torch intra-op threads used for inference")
     ensemble_iou: float = Field(0.5, gt=0.0, le=1.0, description="IoU grouping member boxes of one object")
+    low_light_below: float = Field(
+        0.25, ge=0.0, lt=1.0, description="frames darker than this mean brightness (0-1) are gamma-lifted first; 0 = off"
+    )
+    low_light_target: float = Field(0.45, gt=0.0, lt=1.0, description="mean brightness the low-light gamma aims for")
 
     @field_validator("input_size_px")
     @classmethod
@@ -37,6 +41,14 @@ class DetectorConfig(FrozenConfig):
         if v % 32:
             raise ValueError(f"must be a multiple of 32 (the coarsest stride), got {v}")
         return v
+
+    @model_validator(mode="after")
+    def _low_light_order(self) -> DetectorConfig:
+        if self.low_light_below > 0.0 and self.low_light_below >= self.low_light_target:
+            raise ValueError(
+                f"low_light_below ({self.low_light_below}) must be below low_light_target ({self.low_light_target})"
+            )
+        return self
 
     @field_validator("widths")
     @classmethod

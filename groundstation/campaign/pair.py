@@ -9,7 +9,6 @@ which it accepts ``land``). The SITL is spawned hovering at a staging point; eac
 from __future__ import annotations
 
 import logging
-import socket
 import sys
 import time
 from pathlib import Path
@@ -19,7 +18,7 @@ import yaml
 
 from groundstation.campaign.config import REPO_ROOT, CampaignConfig
 from groundstation.campaign.link import VehicleLink
-from groundstation.procs import Child, ChildError, free_port, free_ports
+from groundstation.procs import Child, ChildError, free_ports
 from groundstation.tlog import GcsLink
 from msgs import ClockMode, Keys, instance_ports
 from msgs.config import ConfigError, read_yaml
@@ -76,6 +75,9 @@ class Pair:
             self._start_sitl()
             if with_companion:
                 self.start_companion()
+        except OSError as exc:  # a socket of ours that could not bind: a start failure, retried with new ports
+            self.stop()
+            raise ChildError(f"worker {self.worker}: {type(exc).__name__}: {exc}") from exc
         except BaseException:
             self.stop()
             raise
@@ -86,8 +88,8 @@ class Pair:
     def _start_sitl(self) -> None:
         cfg, pc = self.cfg, self.cfg.processes
         self.offboard_port, self.zenoh_port = free_ports(2)
-        gcs_port = free_port(socket.SOCK_DGRAM)
-        self.gcs = GcsLink(gcs_port)
+        self.gcs = GcsLink(0)  # bound here, before the SITL is told the port
+        gcs_port = self.gcs.port
         n, e, d = pc.staging_ned_m
         argv = [
             sys.executable, "-m", "sitl", "--instance", str(self.instance), "--clock", cfg.clock.value,

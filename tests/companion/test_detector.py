@@ -102,3 +102,28 @@ def test_onnx_export_matches_torch(tmp_path, detector, tiles):
         for da, db in zip(a, b, strict=True):
             np.testing.assert_allclose(da.box_xyxy_px, db.box_xyxy_px, atol=1e-2)
             assert da.confidence == pytest.approx(db.confidence, abs=1e-4)
+
+
+def test_low_light_lift_brightens_dark_frames_only(detector, tiles):
+    day = tiles[0][0][0]  # a daylight tile with a pad
+    assert detector.low_light(day) is day  # bright frames pass untouched
+    dark = (day.astype(np.float32) * 0.15).astype(np.uint8)
+    lifted = detector.low_light(dark)
+    assert abs(lifted.max(axis=2).mean() / 255.0 - detector.cfg.low_light_target) < 0.12
+    assert detector.with_config(low_light_below=0.0).low_light(dark) is dark  # 0 turns it off
+    with pytest.raises(ValueError, match="low_light_below"):
+        detector.with_config(low_light_below=0.5, low_light_target=0.4)
+
+
+def test_low_light_lift_lets_the_day_model_find_the_pad_at_night(detector):
+    """SITL night frames over the pad: found with the lift, missed without (the shipped day model)."""
+    from sitl.camera import Camera, euler_to_quat
+
+    cam = Camera.from_config(condition="night", seed=0)
+    found = {"lift": 0, "off": 0}
+    for pos in ([5.0, -3.0, -30.0], [2.0, 2.0, -40.0], [0.0, 0.0, -50.0], [3.0, -2.0, -35.0]):
+        frame = cam.render(np.array(pos), euler_to_quat(0.0, 0.0, 0.3), np.zeros(3), np.zeros(3), 0.0)
+        for name, d in (("lift", detector), ("off", detector.with_config(low_light_below=0.0))):
+            ious = [box_iou_np(np.array(x.box_xyxy_px), np.array(frame.pad_box_px))[0, 0] for x in d.detect(frame.image_bgr)]
+            found[name] += max(ious, default=0.0) >= 0.4
+    assert found["off"] == 0 and found["lift"] >= 3, found

@@ -44,7 +44,7 @@ def mission(control: dict | None = None, **kw):
 
 def test_happy_path_from_hover_to_done():
     m = mission(auto_land=True)
-    pos = np.array([6.0, -4.0, -30.0])
+    pos = np.array([6.0, -4.0, -40.0])
     d = m.step(view(0.0, pos, healthy=False), NOTHING, 0.1)
     assert d.phase is Phase.WAIT_HEALTH and d.vel_ned_m_s is None
     d = m.step(view(0.1, pos), NOTHING, 0.1)
@@ -91,7 +91,7 @@ def in_track(m, pos):
 
 def test_target_lost_holds_then_climbs_to_reacquire():
     m = mission(lost_after_s=1.0, acquire_hold_s=2.0, search_climb_m_s=1.0)
-    pos = np.array([3.0, 0.0, -30.0])
+    pos = np.array([3.0, 0.0, -40.0])
     in_track(m, pos)
     d = m.step(view(0.3, pos, offboard=True), seen(pos, coasting=1), 0.1)  # coasting is not a measurement
     assert d.phase is Phase.TRACK and d.reason == "target unseen"
@@ -111,7 +111,7 @@ def test_target_lost_holds_then_climbs_to_reacquire():
 
 def test_camera_stale_holds_and_resumes():
     m = mission()
-    pos = np.array([3.0, 0.0, -30.0])
+    pos = np.array([3.0, 0.0, -40.0])
     in_track(m, pos)
     for k in range(20):
         d = m.step(view(1.0 + 0.1 * k, pos, offboard=True), STALE, 0.1)
@@ -127,7 +127,7 @@ def test_camera_stale_holds_and_resumes():
 
 def test_link_lost_waits_and_resumes_the_landing():
     m = mission()
-    pos = np.array([3.0, 0.0, -30.0])
+    pos = np.array([3.0, 0.0, -40.0])
     in_track(m, pos)
     d = m.step(view(1.0, pos, connected=False), STALE, 0.1)
     assert d.phase is Phase.WAIT_LINK and d.vel_ned_m_s is None
@@ -138,7 +138,7 @@ def test_link_lost_waits_and_resumes_the_landing():
 
 def test_abort_and_pilot_takeover():
     m = mission()
-    pos = np.array([3.0, 0.0, -30.0])
+    pos = np.array([3.0, 0.0, -40.0])
     in_track(m, pos)
     m.request_abort()
     d = m.step(view(1.0, pos, offboard=True), seen(pos), 0.1)
@@ -182,7 +182,7 @@ def test_pad_lost_low_and_aligned_starts_the_final_descent_on_the_estimate():
 
 def test_pad_lost_high_goes_back_to_acquire():
     m = mission(lost_after_s=1.0)
-    pos = np.array([0.5, 0.3, -28.0])
+    pos = np.array([0.5, 0.3, -45.0])  # above blind_final_max_height_m
     in_track(m, pos)
     t = 0.3
     while m.phase is Phase.TRACK and t < 5:
@@ -209,7 +209,7 @@ def test_a_new_land_after_done_restarts_once_the_vehicle_is_aloft_again():
 
 def test_a_new_land_mid_landing_starts_over_as_a_fresh_companion_would():
     """One companion for many trials: 'land' during a landing restarts it with nothing carried over."""
-    pos = np.array([3.0, -2.0, -30.0])
+    pos = np.array([3.0, -2.0, -40.0])
     used = mission(lost_after_s=1.0, acquire_hold_s=2.0)
     in_track(used, pos)
     for i in range(30):  # lose the pad: back to acquire, then searching (climbing)

@@ -94,8 +94,9 @@ def test_stop_kills_a_child_that_ignores_sigterm_and_its_grandchildren(tmp_path)
 
 
 def test_gcs_link_records_a_readable_tlog(tmp_path):
-    port = free_port(socket.SOCK_DGRAM)
-    gcs = GcsLink(port, tmp_path / "a.tlog")
+    gcs = GcsLink(0, tmp_path / "a.tlog")  # binds a port the OS picks: no race with other processes
+    port = gcs.port
+    assert port > 0
     ap = mavutil.mavlink_connection(f"udpout:127.0.0.1:{port}", source_system=1, source_component=1)
     try:
         for i in range(12):
@@ -121,3 +122,10 @@ def test_gcs_link_records_a_readable_tlog(tmp_path):
     assert stamps == sorted(stamps) and abs(stamps[0] - time.time()) < 60
     log_b = mavutil.mavlink_connection(str(tmp_path / "b.tlog"))
     assert log_b.recv_match(type="HEARTBEAT") is not None
+
+
+def test_gcs_link_on_a_taken_port_is_a_clear_os_error():
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as taken:
+        taken.bind(("127.0.0.1", 0))
+        with pytest.raises(OSError, match="in use"):
+            GcsLink(taken.getsockname()[1])
