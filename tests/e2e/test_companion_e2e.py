@@ -48,6 +48,7 @@ ROOT = Path(__file__).resolve().parents[2]
 MODEL = Path(os.environ.get("COMPANION_E2E_MODEL", ROOT / "models" / "helipad.pt"))
 GEAR_HEIGHT_M = yaml.safe_load((ROOT / "configs" / "vehicle.yaml").read_text())["gear"]["height_m"]
 START_NED = (8.0, 0.0, -30.0)
+HIGH_START_NED = (8.0, 0.0, -45.0)  # above control.final_handover_height_m (30 m): the descent starts camera-guided
 KEYS = Keys.for_instance(0)
 
 
@@ -111,8 +112,8 @@ class Stack:
         self._lock = threading.Lock()
         self.session: zenoh.Session | None = None
 
-    def start_sitl(self, clock: str) -> None:
-        n, e, d = START_NED
+    def start_sitl(self, clock: str, start_ned=START_NED) -> None:
+        n, e, d = start_ned
         cmd = [sys.executable, "-m", "sitl", "--clock", clock, "--start-ned", str(n), str(e), str(d),
                "--condition", "day", "--seed", "1", "--offboard-port", str(self.offboard_port),
                "--gcs-port", str(self.gcs_port), "--zenoh-port", str(self.zenoh_port)]  # fmt: skip
@@ -177,7 +178,8 @@ class Stack:
 def stack(tmp_path, request):
     s = Stack(tmp_path)
     try:
-        s.start_sitl(request.param)
+        clock, start = request.param if isinstance(request.param, tuple) else (request.param, START_NED)
+        s.start_sitl(clock, start)
         yield s
     finally:
         s.close()
@@ -220,9 +222,10 @@ def descending(t: SimTruth, s: CompanionStatus | None) -> bool:
     return s is not None and s.phase is CompanionPhase.TRACK and t.vel_ned_m_s[2] > 0.4
 
 
-@pytest.mark.parametrize("stack", ["realtime"], indirect=True)
+@pytest.mark.parametrize("stack", [("realtime", HIGH_START_NED)], indirect=True)
 def test_camera_loss_holds_and_resumes_then_companion_loss_fails_safe(stack):
-    """Realtime, as on the aircraft: the camera stops mid-descent, then the companion dies mid-descent."""
+    """Realtime, as on the aircraft: the camera stops mid-descent, then the companion dies mid-descent
+    (from high enough that the descent is still camera-guided, above the final handover height)."""
     companion = stack.start_companion()  # no --auto-land: the landing starts on the Zenoh command
     stack.wait_until("hold", in_phase(CompanionPhase.HOLD), 120.0)
     bad = stack.command(b'{"op": "loiter"}')
