@@ -105,7 +105,7 @@ class Detector:
         """Lift a dark frame with a gamma curve that brings its mean brightness (max of B, G, R) to about
         ``low_light_target``, as a camera's low-light tone curve would; frames at or above
         ``low_light_below`` pass unchanged. Night frames of the SITL (mean ~0.1) otherwise lie outside
-        everything the day-trained network saw: with it the shipped model finds the pad at night in 22%
+        everything the day-trained network saw: with it the shipped model finds the pad at night in 27%
         of frames instead of none (groundstation evaluate --sitl night), by day nothing changes."""
         below = self.cfg.low_light_below
         if below <= 0.0:

@@ -15,6 +15,7 @@ import sys
 from pathlib import Path
 
 from msgs.config import ConfigError
+from sitl.vehicle.config import load_vehicle_config
 
 
 def _floats(text: str, n: int | None = None) -> list[float]:
@@ -49,8 +50,11 @@ def _check(args: argparse.Namespace) -> None:
         raise ValueError(f"--vehicles must be >= 1, got {args.vehicles}")
     if not 0.5 <= args.start_height_m <= 200.0:
         raise ValueError(f"--start-height-m must be within 0.5-200 m, got {args.start_height_m}")
-    if not 0.1 <= args.descent_m_s <= 3.0:
-        raise ValueError(f"--descent-m-s must be within 0.1-3 m/s (the descent limit), got {args.descent_m_s}")
+    limit = load_vehicle_config(args.vehicle_config).limits.descent_speed_max_m_s
+    if not 0.1 <= args.descent_m_s <= limit:
+        raise ValueError(
+            f"--descent-m-s must be within 0.1-{limit:g} m/s (limits.descent_speed_max_m_s), got {args.descent_m_s}"
+        )
 
 
 def _dispersion(args: argparse.Namespace) -> int:

@@ -148,10 +148,11 @@ def _hat_weights(grid: np.ndarray, s):
     return jnp.minimum(rise, fall)
 
 
-def _grid_weights(w_fwd, w_down):
-    """Bilinear weights over the (forward, vertical) grid, flattened: (nf * nd, *batch)."""
-    w2 = w_fwd[:, None] * w_down[None, :]
-    return jnp.reshape(w2, (-1, *w2.shape[2:]))
+def _outer_flat(a, b):
+    """Per-vehicle outer product of ``a`` (i, *batch) and ``b`` (j, *batch), flattened: (i * j, *batch).
+    Of the two grid weights it is the bilinear weight of each (forward, vertical) grid point."""
+    ab = a[:, None] * b[None, :]
+    return jnp.reshape(ab, (-1, *ab.shape[2:]))
 
 
 def _scheduled_command(gains: Gains, w_fwd, w_down, dx):
@@ -165,9 +166,7 @@ def _scheduled_command(gains: Gains, w_fwd, w_down, dx):
     little with climb rate; the trims, which do, use both axes). ``dx`` and the weights should come
     materialised (see ``ControlFeatures``): XLA would otherwise recompute them for each of the 117
     products ``w_i dx_j``."""
-    table = _command_table(gains)
-    w_dx = w_fwd[:, None] * dx[None, :]
-    return lin(table, jnp.concatenate([_grid_weights(w_fwd, w_down), jnp.reshape(w_dx, (-1, *w_dx.shape[2:]))]))
+    return lin(_command_table(gains), jnp.concatenate([_outer_flat(w_fwd, w_down), _outer_flat(w_fwd, dx)]))
 
 
 def _command_table(gains: Gains) -> np.ndarray:
@@ -241,7 +240,7 @@ def control_features(
     v_cmd_h = _to_heading(c, s, v_cmd)
     w_fwd = _hat_weights(gains.speeds_m_s, v_cmd_h[0])
     w_down = _hat_weights(gains.climbs_m_s, v_cmd_h[2])
-    att_trim = lin(np.asarray(gains.att_trim, np.float32).reshape(-1, 2).T, _grid_weights(w_fwd, w_down))
+    att_trim = lin(np.asarray(gains.att_trim, np.float32).reshape(-1, 2).T, _outer_flat(w_fwd, w_down))
     on = ref.motors_on > 0.5
     # Acceleration feed-forward (as PX4 feeds its trajectory's acceleration forward): the tilt that the
     # demanded horizontal acceleration needs is added to the trim attitude, so the attitude leads the

@@ -37,11 +37,16 @@ def dryden_scales(p: VehicleParams, height_m):
     return jnp.stack([l_u, l_u, l_w]), jnp.stack([sigma_u, sigma_u, jnp.broadcast_to(sigma_w, jnp.shape(l_u))])
 
 
-def _split_key(key):
-    """``jax.random.split`` of a (2, *batch) key array -> (new key, subkey), each (2, *batch)."""
-    flat = jnp.reshape(key, (2, -1))
-    new, sub = jax.vmap(jax.random.split, in_axes=1, out_axes=2)(flat)
-    return jnp.reshape(new, key.shape), jnp.reshape(sub, key.shape)
+def _gust_noise(key, batch: tuple[int, ...]):
+    """Split each vehicle's key (key array (2, *batch)) and draw its 3 gust innovations:
+    (new keys (2, *batch), noise (3, *batch)); for one vehicle exactly ``split`` then ``normal``."""
+
+    def one(k):
+        new, sub = jax.random.split(k)
+        return new, jax.random.normal(sub, (3,), dtype=jnp.float32)
+
+    new, noise = jax.vmap(one, in_axes=1, out_axes=1)(jnp.reshape(key, (2, -1)))
+    return jnp.reshape(new, key.shape), jnp.reshape(noise, (3, *batch))
 
 
 def advance_wind(p: VehicleParams, ws: WindState, height_m, airspeed_m_s, dt: float):
@@ -53,9 +58,6 @@ def advance_wind(p: VehicleParams, ws: WindState, height_m, airspeed_m_s, dt: fl
         return ws, steady
     length, sigma = dryden_scales(p, height_m)
     decay = jnp.exp(-jnp.maximum(airspeed_m_s, 1.0) * dt / length)
-    key, sub = _split_key(ws.key)
-    flat_sub = jnp.reshape(sub, (2, -1))
-    noise = jax.vmap(lambda k: jax.random.normal(k, (3,), dtype=jnp.float32), in_axes=1, out_axes=1)(flat_sub)
-    noise = jnp.reshape(noise, (3, *batch))
+    key, noise = _gust_noise(ws.key, batch)
     gust = decay * ws.gust_ned_m_s + sigma * jnp.sqrt(1.0 - decay * decay) * noise
     return WindState(key, gust), steady + gust

@@ -138,7 +138,10 @@ def advance_steps(p: VehicleParams, gains: Gains, cfg: VehicleConfig, s: SimStat
     Pipelined: each iteration finishes a step and computes the controller's features for the next, so the
     features enter the next iteration's command as stored arrays (a loop boundary is one XLA does not fuse
     across; fused, it re-computed the error state for each product of the gain schedule, 40% of a batched
-    step). The same arithmetic as repeated ``sim_step``; one feature update per call is not used."""
+    step). The same arithmetic as repeated ``sim_step``; one feature update per call is not used, so a
+    single step (the realtime SITL's 200 Hz tick) is just ``sim_step``."""
+    if n_steps == 1:
+        return sim_step(p, gains, cfg, s, ref)
 
     def body(carry, _):
         state, features, ctrl_next = carry
