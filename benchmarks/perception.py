@@ -122,7 +122,7 @@ def main() -> int:
           f"P {acc['precision']:.3f}  R {acc['recall']:.3f}")
     for cond, bands in sitl.items():
         cells = "  ".join(f"{b}: R {v['recall']:.2f} conf {v['mean_confidence']:.2f} (n={v['frames_in_view']})"
-                          for b, v in bands.items())
+                          for b, v in bands.items() if b != "probe")
         print(f"SITL {cond:<10} {cells}")
     if args.json:
         Path(args.json).parent.mkdir(parents=True, exist_ok=True)

@@ -4,22 +4,55 @@ from __future__ import annotations
 
 import argparse
 import logging
+from pathlib import Path
 
 from companion.perception import load_detector
 from groundstation.perception.data import load_split
 from groundstation.perception.jobs import METRIC_KEYS, write_report
+from groundstation.perception.plots import plot_sitl_recall
 from groundstation.perception.train import DEFAULT_TRAIN_CONFIG, evaluate_split, load_train_config
 
 
-def evaluate_model(model: str, data: str, split: str = "val", config: str | None = str(DEFAULT_TRAIN_CONFIG)) -> dict:
+def evaluate_model(
+    model: str, data: str, split: str = "val", config: str | None = str(DEFAULT_TRAIN_CONFIG)
+) -> dict:
     """Metrics of a checkpoint or ensemble directory on one split of a YOLO dataset."""
     tcfg = load_train_config(config)
     det = load_detector(model)
     size = det.cfg.input_size_px
     split_data = load_split(data, split, size)
     metrics = evaluate_split(det, split_data, tcfg.eval_conf_threshold, tcfg.pr_conf_threshold)
-    return {**metrics, "model": str(model), "data": str(data), "split": split, "n_images": len(split_data),
-            "n_boxes": int(sum(len(b) for b in split_data.boxes)), "pr_conf_threshold": tcfg.pr_conf_threshold}
+    return {
+        **metrics,
+        "model": str(model),
+        "data": str(data),
+        "split": split,
+        "n_images": len(split_data),
+        "n_boxes": int(sum(len(b) for b in split_data.boxes)),
+        "pr_conf_threshold": tcfg.pr_conf_threshold,
+    }
+
+
+def evaluate_sitl(
+    model: str, conditions: str, frames_per_band: int, seed: int, world_seed: int | None
+) -> dict:
+    """Score SITL frames per condition and band (see sitl_frames) and print the recall, precision and
+    confidence tables; returns the report's ``sitl_frames`` and ``world_seed``."""
+    from groundstation.perception.sitl_frames import evaluate_on_sitl_frames, format_table
+    from sitl.world import load_world_config
+
+    conds = [c.strip() for c in conditions.split(",") if c.strip()]
+    sitl = evaluate_on_sitl_frames(load_detector(model), conds, frames_per_band, seed, world_seed=world_seed)
+    layout = load_world_config().seed if world_seed is None else world_seed
+    print(f"SITL frames, town layout {layout}, {frames_per_band} frames per band, seed {seed}")
+    for key in ("recall", "precision", "false_per_frame", "mean_confidence"):
+        print(format_table(sitl, key, probe=key == "mean_confidence") + "\n")
+    return {
+        "sitl_frames": sitl,
+        "world_seed": layout,
+        "sitl_seed": seed,
+        "sitl_frames_per_band": frames_per_band,
+    }
 
 
 def main(argv: list[str]) -> int:
@@ -29,6 +62,15 @@ def main(argv: list[str]) -> int:
     p.add_argument("--sitl", default=None, help="comma-separated SITL camera conditions to score frames of")
     p.add_argument("--sitl-frames-per-band", type=int, default=6, help="SITL frames per altitude band")
     p.add_argument("--seed", type=int, default=0, help="seed of the SITL poses and sensor noise")
+    p.add_argument(
+        "--world-seed",
+        type=int,
+        default=None,
+        help="layout seed of the SITL town (default: configs/world.yaml's); another one is a held-out town",
+    )
+    p.add_argument(
+        "--plot", default=None, help="recall-vs-altitude figure (default: beside --report, .recall.png)"
+    )
     p.add_argument("--split", default="val", choices=("train", "val"))
     p.add_argument("--report", default=None, help="write the metrics JSON here")
     p.add_argument("--config", default=str(DEFAULT_TRAIN_CONFIG), help="training config (thresholds)")
@@ -41,12 +83,11 @@ def main(argv: list[str]) -> int:
         report = evaluate_model(args.model, args.data, args.split, args.config)
         print(" ".join(f"{k}={report[k]:.4f}" for k in METRIC_KEYS))
     if args.sitl is not None:
-        from groundstation.perception.sitl_frames import evaluate_on_sitl_frames
-
-        conditions = [c.strip() for c in args.sitl.split(",") if c.strip()]
-        sitl = evaluate_on_sitl_frames(load_detector(args.model), conditions, args.sitl_frames_per_band, args.seed)
-        report["sitl_frames"] = sitl
-        for cond, bands in sitl.items():
-            print(f"sitl {cond}: recall={bands['all']['recall']:.3f} mean_confidence={bands['all']['mean_confidence']:.3f}")
+        report |= evaluate_sitl(args.model, args.sitl, args.sitl_frames_per_band, args.seed, args.world_seed)
+        plot = args.plot or (str(Path(args.report).with_suffix(".recall.png")) if args.report else None)
+        if plot:
+            plot_sitl_recall(
+                report["sitl_frames"], plot, f"{Path(args.model).name}, town layout {report['world_seed']}"
+            )
     write_report(report, args.report)
     return 0

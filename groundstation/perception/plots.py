@@ -1,4 +1,4 @@
-"""Training-curve figure: loss parts and the validation metrics per epoch, one PNG."""
+"""Figures: training curves (loss parts, validation metrics per epoch) and SITL recall against altitude."""
 
 from __future__ import annotations
 
@@ -28,6 +28,26 @@ def plot_history(history: list[dict], path: str | Path, title: str = "") -> None
     ax_m.legend()
     if title:
         fig.suptitle(title)
+    fig.tight_layout()
+    Path(path).parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=90)
+    plt.close(fig)
+
+
+def plot_sitl_recall(results: dict, path: str | Path, title: str = "") -> None:
+    """Recall against altitude (band centres), one line per condition, from ``evaluate_on_sitl_frames``."""
+    fig, ax = plt.subplots(figsize=(6.4, 4.0))
+    for cond, bands in results.items():
+        names = [b for b in bands if b not in ("all", "probe")]
+        mids = [sum(float(v) for v in b.removesuffix("m").split("-")) / 2 for b in names]
+        ax.plot(mids, [bands[b]["recall"] for b in names], marker="o", label=cond)
+    ax.set_xlabel("height above the pad, m (band centre)")
+    ax.set_ylabel("recall (IoU >= 0.5)")
+    ax.set_ylim(-0.02, 1.02)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    if title:
+        ax.set_title(title, fontsize=9)
     fig.tight_layout()
     Path(path).parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=90)

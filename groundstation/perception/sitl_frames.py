@@ -1,10 +1,19 @@
-"""Detector evaluation on frames rendered by the SITL camera, per condition and altitude band.
+"""Detector evaluation on frames rendered by the SITL camera, per condition and 20 m altitude band.
 
 Poses follow the campaign's start distribution (DESIGN.md): uniform within +-40 m of the pad
-horizontally, heights in bands up to 120 m, level attitude with a random heading, and no motion
-(so no motion blur: this measures the domain gap, not the flight). A frame counts toward recall when
-the true pad box is in view; it is found when a detection at or above the detector's threshold has
-IoU >= 0.5 with it. Mean confidence is the best matching detection's score, 0 where missed.
+horizontally, heights in 20 m bands up to 120 m, level attitude with a random heading, and no motion
+(so no motion blur: this measures the domain gap, not the flight). The town's layout seed
+(``world_seed``) can be changed to a held-out layout; the pad stays at home.
+
+Per band: a frame counts toward recall when at least half of the touchdown square's projected box
+lies in the image (``MIN_VISIBLE_FRACTION``); it is found when a detection at or above the detector's
+threshold has IoU >= 0.5 with the true (clipped) box. Every other detection is a false detection,
+except one matching a pad that is mostly out of view (neither credited nor charged). Precision is
+TP / (TP + FP) over all frames of the band (1.0 with no detections); ``false_per_frame`` is FP over
+all frames. Mean confidence is the best matching detection's score, 0 where missed.
+
+The probe is the paper's detection-confidence measure at the extreme start (40, 40, -120 m), level,
+heading 0: the matched detection's confidence (0 when missed), averaged over a few noise draws.
 The ``sitl.camera`` import is deferred: the ground station uses the renderer as a library here
 only to score perception offline; flights still go through the processes and links.
 """
@@ -19,9 +28,16 @@ from companion.perception.boxes import box_iou_np
 
 log = logging.getLogger(__name__)
 
-ALTITUDE_BANDS_M = ((5.0, 20.0), (20.0, 60.0), (60.0, 120.0))
+ALTITUDE_BANDS_M = ((5.0, 20.0), (20.0, 40.0), (40.0, 60.0), (60.0, 80.0), (80.0, 100.0), (100.0, 120.0))
 HORIZONTAL_RANGE_M = 40.0
 MATCH_IOU = 0.5
+MIN_VISIBLE_FRACTION = 0.5
+PROBE_POS_NED_M = (40.0, 40.0, -120.0)
+PROBE_FRAMES = 5
+
+
+def band_name(band_m: tuple[float, float]) -> str:
+    return f"{band_m[0]:.0f}-{band_m[1]:.0f}m"
 
 
 def sample_poses(n: int, band_m: tuple[float, float], seed: int) -> list[tuple[np.ndarray, float]]:
@@ -34,38 +50,140 @@ def sample_poses(n: int, band_m: tuple[float, float], seed: int) -> list[tuple[n
     return out
 
 
-def evaluate_on_sitl_frames(detector, conditions: list[str], frames_per_band: int, seed: int = 0,
-                            bands_m: tuple[tuple[float, float], ...] = ALTITUDE_BANDS_M) -> dict:
-    """{condition: {band: {frames_in_view, recall, mean_confidence}}, plus an 'all' band per condition."""
+def visible_fraction(cam, pos_ned_m: np.ndarray, quat_wxyz: np.ndarray, box_px) -> float:
+    """Area of the clipped true box over that of the unclipped projection of the touchdown square."""
+    if box_px is None:
+        return 0.0
+    pose = cam.pose(pos_ned_m, quat_wxyz)
+    c = (np.asarray(cam.world.pad_corners_ned_m, dtype=np.float64) - pose.center_ned_m) @ pose.r_cam_ned.T
+    if np.any(c[:, 2] <= 0.0):
+        return 1.0  # a corner behind the lens: only at steep attitudes, never in these level poses
+    p = cam.pinhole
+    u, v = p.fx * c[:, 0] / c[:, 2] + p.cx, p.fy * c[:, 1] / c[:, 2] + p.cy
+    full = (u.max() - u.min()) * (v.max() - v.min())
+    return float((box_px[2] - box_px[0]) * (box_px[3] - box_px[1]) / max(full, 1e-9))
+
+
+def score_frame(boxes: np.ndarray, scores: np.ndarray, truth_px, counted: bool) -> tuple[bool, float, int]:
+    """(found, best matching confidence, false detections) of one frame's thresholded detections."""
+    if truth_px is None or len(boxes) == 0:
+        return False, 0.0, len(boxes)
+    ious = box_iou_np(
+        np.asarray(boxes, dtype=np.float64).reshape(-1, 4), np.array(truth_px, dtype=np.float64)
+    )[:, 0]
+    match = ious >= MATCH_IOU
+    best = float(scores[match].max()) if match.any() else 0.0
+    # at most one detection is the pad; further matches (duplicates after NMS) are false detections
+    fp = int((~match).sum()) + max(int(match.sum()) - 1, 0)
+    return (bool(match.any()) and counted), best if counted else 0.0, fp
+
+
+class _Tally:
+    def __init__(self) -> None:
+        self.frames = self.in_view = self.tp = self.fp = 0
+        self.conf_sum = 0.0
+
+    def add(self, counted: bool, found: bool, conf: float, fp: int) -> None:
+        self.frames += 1
+        self.in_view += counted
+        self.tp += found
+        self.fp += fp
+        self.conf_sum += conf if counted else 0.0
+
+    def summary(self) -> dict:
+        nan = float("nan")
+        return {
+            "frames": self.frames,
+            "frames_in_view": self.in_view,
+            "recall": self.tp / self.in_view if self.in_view else nan,
+            "precision": self.tp / (self.tp + self.fp) if self.tp + self.fp else 1.0,
+            "false_per_frame": self.fp / self.frames if self.frames else nan,
+            "mean_confidence": self.conf_sum / self.in_view if self.in_view else nan,
+        }
+
+
+def _detect(detector, image_bgr: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    boxes, scores = detector.raw_candidates(image_bgr)
+    return np.asarray(boxes, dtype=np.float64).reshape(-1, 4), np.asarray(scores, dtype=np.float64)
+
+
+def probe_confidence(detector, cam, n_frames: int = PROBE_FRAMES) -> dict:
+    """The paper's probe: the pad's detection confidence seen from (40, 40, -120 m), level, heading 0."""
+    from sitl.camera import euler_to_quat  # deferred: see the module docstring
+
+    q = euler_to_quat(0.0, 0.0, 0.0)
+    pos = np.array(PROBE_POS_NED_M)
+    confs, fps, box = [], 0, None
+    for k in range(n_frames):
+        frame = cam.render(pos, q, np.zeros(3), np.zeros(3), 0.1 * k)
+        box = frame.pad_box_px
+        found, conf, fp = score_frame(*_detect(detector, frame.image_bgr), box, box is not None)
+        confs.append(conf)
+        fps += fp
+    return {
+        "pos_ned_m": list(PROBE_POS_NED_M),
+        "pad_box_px": list(box) if box else None,
+        "confidence": float(np.mean(confs)),
+        "found_fraction": float(np.mean([c > 0 for c in confs])),
+        "false_per_frame": fps / n_frames,
+    }
+
+
+def evaluate_on_sitl_frames(
+    detector,
+    conditions: list[str],
+    frames_per_band: int,
+    seed: int = 0,
+    bands_m: tuple[tuple[float, float], ...] = ALTITUDE_BANDS_M,
+    world_seed: int | None = None,
+    probe: bool = True,
+) -> dict:
+    """{condition: {band: summary, 'all': summary, 'probe': probe}}; summary as :meth:`_Tally.summary`.
+
+    ``world_seed`` overrides configs/world.yaml's layout seed (None keeps the project's town).
+    """
     from sitl.camera import Camera, euler_to_quat  # deferred: see the module docstring
 
-    cam = Camera.from_config(condition=conditions[0], seed=seed)
+    overrides = None if world_seed is None else {"seed": int(world_seed)}
+    cam = Camera.from_config(condition=conditions[0], seed=seed, world_overrides=overrides)
     results: dict[str, dict] = {}
     for cond in conditions:
         cam.set_condition(cond, seed)
-        per_band, all_hits, all_conf = {}, [], []
+        per_band, total = {}, _Tally()
         for band in bands_m:
-            hits, confs = [], []
+            tally = _Tally()
             for k, (pos, yaw) in enumerate(sample_poses(frames_per_band, band, seed)):
-                frame = cam.render(pos, euler_to_quat(0.0, 0.0, yaw), np.zeros(3), np.zeros(3), 0.1 * k)
-                if frame.pad_box_px is None:
-                    continue
-                dets = detector.detect(frame.image_bgr)
-                ious = [box_iou_np(np.array(d.box_xyxy_px), np.array(frame.pad_box_px))[0, 0] for d in dets]
-                good = [d.confidence for d, iou in zip(dets, ious, strict=True) if iou >= MATCH_IOU]
-                hits.append(bool(good))
-                confs.append(max(good) if good else 0.0)
-            per_band[f"{band[0]:.0f}-{band[1]:.0f}m"] = _summary(hits, confs)
-            all_hits += hits
-            all_conf += confs
-        per_band["all"] = _summary(all_hits, all_conf)
+                q = euler_to_quat(0.0, 0.0, yaw)
+                frame = cam.render(pos, q, np.zeros(3), np.zeros(3), 0.1 * k)
+                counted = visible_fraction(cam, pos, q, frame.pad_box_px) >= MIN_VISIBLE_FRACTION
+                found, conf, fp = score_frame(*_detect(detector, frame.image_bgr), frame.pad_box_px, counted)
+                tally.add(counted, found, conf, fp)
+                total.add(counted, found, conf, fp)
+            per_band[band_name(band)] = tally.summary()
+        per_band["all"] = total.summary()
+        if probe:
+            per_band["probe"] = probe_confidence(detector, cam)
         results[cond] = per_band
-        log.info("SITL frames %s: recall %.2f, mean confidence %.2f", cond, per_band["all"]["recall"],
-                 per_band["all"]["mean_confidence"])
+        log.info(
+            "SITL frames %s: recall %.2f, precision %.2f, mean confidence %.2f",
+            cond,
+            per_band["all"]["recall"],
+            per_band["all"]["precision"],
+            per_band["all"]["mean_confidence"],
+        )
     return results
 
 
-def _summary(hits: list[bool], confs: list[float]) -> dict:
-    n = len(hits)
-    return {"frames_in_view": n, "recall": float(np.mean(hits)) if n else float("nan"),
-            "mean_confidence": float(np.mean(confs)) if n else float("nan")}
+def format_table(results: dict, key: str = "recall", probe: bool = False) -> str:
+    """A markdown table of one figure per band (rows) and condition (columns); ``probe`` adds the probe's
+    confidence as a last row."""
+    conds = list(results)
+    bands = [b for b in next(iter(results.values())) if b not in ("all", "probe")]
+    lines = [f"| {key} | " + " | ".join(conds) + " |", "|---" * (len(conds) + 1) + "|"]
+    for b in [*bands, "all"]:
+        lines.append(f"| {b} | " + " | ".join(f"{results[c][b][key]:.2f}" for c in conds) + " |")
+    if probe and all("probe" in results[c] for c in conds):
+        lines.append(
+            "| probe conf. | " + " | ".join(f"{results[c]['probe']['confidence']:.2f}" for c in conds) + " |"
+        )
+    return "\n".join(lines)

@@ -1,27 +1,118 @@
-"""The detector scored on SITL camera frames per condition and altitude band, against the truth boxes.
+"""The detector scored on SITL camera frames per condition and 20 m altitude band, against the truth boxes.
 
 Poses and noise are seeded, so the figures are fixed for a given model: the shipped day-trained model
 must find the pad in some daytime frames and do no better at night (the domain gap of the paper).
+The renderer is the real one; frame counts are small.
 """
 
 import json
 
+import numpy as np
+import pytest
+
 from groundstation.perception.evaluate_cli import main
+from groundstation.perception.sitl_frames import (
+    ALTITUDE_BANDS_M,
+    band_name,
+    sample_poses,
+    score_frame,
+    visible_fraction,
+)
+
+BANDS = {band_name(b) for b in ALTITUDE_BANDS_M}
+
+
+def test_bands_are_20_m_wide_up_to_120_m():
+    assert ALTITUDE_BANDS_M[-1][1] == 120.0
+    assert all(hi - lo <= 20.0 for lo, hi in ALTITUDE_BANDS_M)
+    assert all(a[1] == b[0] for a, b in zip(ALTITUDE_BANDS_M[:-1], ALTITUDE_BANDS_M[1:], strict=True))
+    for lo, hi in ALTITUDE_BANDS_M:
+        heights = [-p[2] for p, _ in sample_poses(50, (lo, hi), 0)]
+        assert lo <= min(heights) and max(heights) <= hi
+
+
+def test_score_frame_counts_one_match_and_charges_the_rest():
+    truth = (100.0, 100.0, 140.0, 140.0)
+    boxes = np.array(
+        [[101.0, 99.0, 141.0, 139.0], [102.0, 100.0, 140.0, 141.0], [300.0, 300.0, 330.0, 330.0]]
+    )
+    scores = np.array([0.9, 0.6, 0.4])
+    assert score_frame(boxes, scores, truth, counted=True) == (True, 0.9, 2)  # a duplicate and the distractor
+    assert score_frame(boxes[2:], scores[2:], truth, counted=True) == (False, 0.0, 1)
+    # a pad mostly out of view: a detection of it is neither credited nor charged
+    assert score_frame(boxes[:1], scores[:1], truth, counted=False) == (False, 0.0, 0)
+    assert score_frame(boxes, scores, None, counted=False) == (False, 0.0, 3)
+
+
+def test_visible_fraction_of_the_pad():
+    from sitl.camera import Camera, euler_to_quat
+
+    cam = Camera.from_config()
+    q = euler_to_quat(0.0, 0.0, 0.0)
+    over = np.array([0.0, 0.0, -60.0])
+    assert visible_fraction(cam, over, q, cam.pad_box(over, q)) == pytest.approx(1.0)
+    edge = np.array([0.0, 41.2, -40.0])  # the pad's centre near the image's left edge
+    frac = visible_fraction(cam, edge, q, cam.pad_box(edge, q))
+    assert 0.2 < frac < 0.8
+    away = np.array([0.0, 100.0, -20.0])
+    assert visible_fraction(cam, away, q, cam.pad_box(away, q)) == 0.0
 
 
 def test_evaluate_on_sitl_frames_per_condition_and_band(tmp_path):
     report = tmp_path / "sitl.json"
-    argv = ["--model", "models/helipad.pt", "--sitl", "day,night", "--sitl-frames-per-band", "6"]
+    argv = ["--model", "models/helipad.pt", "--sitl", "day,night", "--sitl-frames-per-band", "5"]
     assert main([*argv, "--report", str(report)]) == 0
-    sitl = json.loads(report.read_text())["sitl_frames"]
+    out = json.loads(report.read_text())
+    sitl = out["sitl_frames"]
+    assert out["world_seed"] == 7  # configs/world.yaml's town
     assert set(sitl) == {"day", "night"}
     for cond in ("day", "night"):
-        assert set(sitl[cond]) == {"5-20m", "20-60m", "60-120m", "all"}
+        assert set(sitl[cond]) == BANDS | {"all", "probe"}
+        assert sitl[cond]["all"]["frames"] == 5 * len(BANDS)
         assert sitl[cond]["all"]["frames_in_view"] > 0
-        for band in sitl[cond].values():
+        for name in BANDS | {"all"}:
+            band = sitl[cond][name]
+            assert 0.0 <= band["precision"] <= 1.0
+            assert band["false_per_frame"] >= 0.0
+            if band["false_per_frame"] == 0.0:
+                assert band["precision"] == 1.0
             if band["frames_in_view"]:
                 assert 0.0 <= band["recall"] <= 1.0
                 assert 0.0 <= band["mean_confidence"] <= 1.0
+        probe = sitl[cond]["probe"]
+        assert probe["pos_ned_m"] == [40.0, 40.0, -120.0]
+        assert probe["pad_box_px"] is not None  # the pad is in view from the probe point
+        assert 0.0 <= probe["confidence"] <= 1.0
     assert sitl["day"]["all"]["recall"] > 0.0
     assert sitl["night"]["all"]["recall"] <= sitl["day"]["all"]["recall"]
     assert sitl["night"]["all"]["mean_confidence"] <= sitl["day"]["all"]["mean_confidence"]
+    assert (tmp_path / "sitl.recall.png").stat().st_size > 0
+
+
+def test_a_held_out_town_layout_keeps_the_pad_and_changes_the_frames(tmp_path):
+    from sitl.camera import Camera, euler_to_quat
+
+    q = euler_to_quat(0.0, 0.0, 0.3)
+    pos = np.array([25.0, -30.0, -90.0])  # the town around the pad fills most of the view
+    home, held_out = Camera.from_config(), Camera.from_config(world_overrides={"seed": 11})
+    assert home.pad_box(pos, q) == held_out.pad_box(pos, q)
+    a = home.render(pos, q, np.zeros(3), np.zeros(3), 0.0).image_bgr.astype(np.int16)
+    b = held_out.render(pos, q, np.zeros(3), np.zeros(3), 0.0).image_bgr.astype(np.int16)
+    assert np.abs(a - b).mean() > 5.0
+
+    report = tmp_path / "held_out.json"
+    argv = [
+        "--model",
+        "models/helipad.pt",
+        "--sitl",
+        "day",
+        "--sitl-frames-per-band",
+        "2",
+        "--world-seed",
+        "11",
+    ]
+    assert main([*argv, "--report", str(report), "--plot", str(tmp_path / "r.png")]) == 0
+    out = json.loads(report.read_text())
+    assert out["world_seed"] == 11
+    assert set(out["sitl_frames"]["day"]) == BANDS | {"all", "probe"}
+    assert (tmp_path / "r.png").stat().st_size > 0
