@@ -9,6 +9,8 @@ from __future__ import annotations
 import importlib
 import sys
 
+from msgs.cli import ExitCode, closest, guard, listing
+
 COMMANDS: dict[str, tuple[str, str]] = {
     # name: (module, one-line help)
     "dataset": ("groundstation.dataset.cli", "build datasets: 'synth' (generator) or 'helipadcat' (importer)"),
@@ -30,17 +32,32 @@ def _usage() -> str:
     return "\n".join(lines)
 
 
+def _command(name: str):
+    def run(rest: list[str]) -> int:
+        from groundstation.validate import precheck
+
+        precheck(name, rest)  # before the command's imports (torch, Zenoh) and before it starts anything
+        module = importlib.import_module(COMMANDS[name][0])
+        return int(module.main(rest) or 0)
+
+    return run
+
+
 def main(argv: list[str] | None = None) -> int:
+    """Exit status: docs/cli.md (0 ok, 1 outcome failed, 2 input refused, 3 child/infrastructure, 130)."""
     argv = sys.argv[1:] if argv is None else argv
     if not argv or argv[0] in ("-h", "--help"):
         print(_usage())
-        return 0 if argv else 2
+        if not argv:
+            print(f"python -m groundstation: command: none given; allowed: {listing(COMMANDS)}", file=sys.stderr)
+        return ExitCode.OK if argv else ExitCode.USAGE
     name, rest = argv[0], argv[1:]
     if name not in COMMANDS:
-        print(f"groundstation: unknown command {name!r}\n\n{_usage()}", file=sys.stderr)
-        return 2
-    module = importlib.import_module(COMMANDS[name][0])
-    return int(module.main(rest) or 0)
+        near = listing(closest(name, COMMANDS))
+        print(f"python -m groundstation: command: got {name!r} (nearest: {near}); allowed: {listing(COMMANDS)}",
+              file=sys.stderr)  # fmt: skip
+        return ExitCode.USAGE
+    return guard(f"python -m groundstation {name}", _command(name), rest)
 
 
 if __name__ == "__main__":

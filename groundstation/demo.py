@@ -8,11 +8,11 @@ from __future__ import annotations
 
 import argparse
 import logging
-import sys
 from pathlib import Path
 
 from groundstation.campaign.cli import run
 from groundstation.campaign.config import load_campaign_config
+from msgs.cli import config_refusal
 from msgs.config import ConfigError
 
 log = logging.getLogger(__name__)
@@ -30,9 +30,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--out", default="out/demo")
     args = ap.parse_args(argv)
     logging.basicConfig(level=logging.WARNING, format="%(levelname)s %(name)s: %(message)s")
-    if not Path(args.model).exists():
-        print(f"demo: model not found: {args.model} (run 'make model' to rebuild it)", file=sys.stderr)
-        return 1
+    from groundstation.validate import check_campaign, check_conditions
+
+    check_conditions("--conditions", args.conditions)
     rc = 0
     for cond in args.conditions:
         out = Path(args.out) / cond
@@ -42,8 +42,8 @@ def main(argv: list[str] | None = None) -> int:
                 "model": args.model, "out_dir": str(out),
             })
         except ConfigError as exc:
-            print(f"demo: {exc}", file=sys.stderr)
-            return 1
+            raise config_refusal(exc, {"trials": "--trials", "seed": "--seed", "workers": "--workers", "model": "--model"}) from None
+        check_campaign(cfg)
         print(f"\n== demo campaign: {cond}, {args.trials} trials, seed {args.seed} ==", flush=True)
         rc = run(cfg, out / "report.json")
         if rc != 0:

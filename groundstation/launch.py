@@ -3,6 +3,10 @@
 The same machinery as a campaign trial (fresh free ports, pause/reset/land/resume, truth scoring),
 for one chosen start. Report keys: ``success``, ``final_error_xy_m``, ``final_error_z_m``,
 ``duration_s`` (sim), ``outcome``, ``reason``, plus the trial row and the plot paths.
+
+Exit status (docs/cli.md): 0 landed within the success radius, 1 the landing failed (timeout, crash,
+outside the radius), 2 input refused before anything started, 3 a child or infrastructure failure,
+130 interrupted.
 """
 
 from __future__ import annotations
@@ -15,13 +19,14 @@ import time
 from pathlib import Path
 from typing import Any
 
-from groundstation.campaign.cli import overrides_from_args
+from groundstation.campaign.cli import INFRA_OUTCOMES, overrides_from_args
 from groundstation.campaign.config import CampaignConfig, load_campaign_config
 from groundstation.campaign.pair import Pair
 from groundstation.campaign.report import build_report, file_sha256, write_report
 from groundstation.campaign.starts import TrialStart
 from groundstation.campaign.trial import Interrupted, TrialPaths, run_trial
 from groundstation.procs import ChildError
+from msgs.cli import ExitCode, config_refusal, one_line
 from msgs.config import ConfigError
 
 log = logging.getLogger(__name__)
@@ -80,30 +85,33 @@ def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING, format="%(levelname)s %(name)s: %(message)s")
     args.trials, args.workers, args.no_progress = 1, 1, True
+    from groundstation.validate import CAMPAIGN_FLAGS, campaign_set_keys, check_campaign, check_start_ned
+
+    campaign_set_keys(args.set)
     try:
         cfg = load_campaign_config(args.config, {**overrides_from_args(args), "probe.enabled": False})
     except ConfigError as exc:
-        print(f"launch: {exc}", file=sys.stderr)
-        return 1
-    if not Path(cfg.model).exists():
-        print(f"launch: model not found: {cfg.model}", file=sys.stderr)
-        return 1
-    start = TrialStart(0, tuple(args.start_ned), args.yaw_deg, cfg.seed if args.seed is None else args.seed)  # type: ignore[arg-type]
+        raise config_refusal(exc, CAMPAIGN_FLAGS) from None
     report_path = Path(args.report) if args.report else Path(cfg.out_dir) / "launch.json"
+    check_campaign(cfg, str(report_path))
+    check_start_ned("--start-ned", args.start_ned)
+    start = TrialStart(0, tuple(args.start_ned), args.yaw_deg, cfg.seed if args.seed is None else args.seed)  # type: ignore[arg-type]
     stop = threading.Event()
     try:
         rep = launch(cfg, start, report_path, stop)
     except ChildError as exc:
-        print(f"launch: {exc}", file=sys.stderr)
-        return 1
+        print(f"launch: {one_line(exc)}", file=sys.stderr)
+        return ExitCode.INFRA
     except (KeyboardInterrupt, Interrupted):
         stop.set()
         print("launch: interrupted", file=sys.stderr)
-        return 130
+        return ExitCode.INTERRUPTED
     err = "-" if rep["final_error_xy_m"] is None else f"{rep['final_error_xy_m']:.2f} m xy, {rep['final_error_z_m']:+.2f} m z"
     print(f"{rep['outcome']}: success={rep['success']} error {err}, {rep['duration_s']:.1f} s sim, "
           f"{rep['wall_time_s']:.1f} s wall" + (f" ({rep['reason']})" if rep["reason"] else ""))
     for name, rel in rep["plots"].items():
         print(f"plot {name}: {Path(cfg.out_dir) / rel}")
     print(f"report: {report_path}")
-    return 0
+    if rep["outcome"] in INFRA_OUTCOMES:
+        return ExitCode.INFRA
+    return ExitCode.OK if rep["success"] else ExitCode.FAILED

@@ -1,7 +1,8 @@
 """``python -m groundstation campaign``: run a landing campaign, print the table, write the report.
 
-Exit code 0 when the campaign finished (whatever its success rate), 1 on a config error, 130 when
-interrupted (the partial report is still written).
+Exit status (docs/cli.md): 0 the campaign finished (whatever its success rate: that is the result),
+2 input refused before anything started, 3 no trial could be flown (every one ended on a child or
+infrastructure failure), 130 interrupted (the partial report is still written).
 """
 
 from __future__ import annotations
@@ -16,6 +17,7 @@ import yaml
 
 from groundstation.campaign.config import CampaignConfig, load_campaign_config
 from groundstation.campaign.progress import CampaignProgress, print_summary
+from msgs.cli import config_refusal
 from msgs.config import ConfigError
 
 log = logging.getLogger(__name__)
@@ -65,20 +67,29 @@ def run(cfg: CampaignConfig, report_path: Path) -> int:
             progress.close()
             print(f"interrupted: partial report in {report_path}", file=sys.stderr)
             return 130
-    print_summary(report, report_path)
-    return 0
+    print_summary(report, report_path, Path(cfg.out_dir))
+    return exit_status(report)
+
+
+INFRA_OUTCOMES = ("child_exited", "hung", "error")  # monitor.Outcome values that are not a landing's
+
+
+def exit_status(report: dict[str, Any]) -> int:
+    """0 when at least one trial flew to a landing outcome; 3 when every trial failed on infrastructure."""
+    rows = report.get("trials") or []
+    return 3 if not rows or all(r.get("outcome") in INFRA_OUTCOMES for r in rows) else 0
 
 
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING, format="%(levelname)s %(name)s: %(message)s")
+    from groundstation.validate import CAMPAIGN_FLAGS, campaign_set_keys, check_campaign
+
+    campaign_set_keys(args.set)  # unknown keys: the nearest valid ones (msgs.cli.guard prints, exits 2)
     try:
         cfg = load_campaign_config(args.config, overrides_from_args(args))
     except ConfigError as exc:
-        print(f"campaign: {exc}", file=sys.stderr)
-        return 1
-    if not Path(cfg.model).exists():
-        print(f"campaign: model not found: {cfg.model}", file=sys.stderr)
-        return 1
+        raise config_refusal(exc, CAMPAIGN_FLAGS) from None
     report_path = Path(args.report) if args.report else Path(cfg.out_dir) / "report.json"
+    check_campaign(cfg, str(report_path))
     return run(cfg, report_path)

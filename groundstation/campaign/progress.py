@@ -74,7 +74,9 @@ def summary_table(report: dict[str, Any]) -> Table:
     return t
 
 
-def print_summary(report: dict[str, Any], report_path: Path) -> None:
+def print_summary(report: dict[str, Any], report_path: Path, out_dir: Path | None = None) -> None:
+    """The table and the paths of the files written: plots are relative to the campaign's ``out_dir``
+    (the report may be written elsewhere with --report)."""
     con = Console(width=160)
     con.print(summary_table(report))
     lo, hi = report["ci95"]
@@ -85,7 +87,9 @@ def print_summary(report: dict[str, Any], report_path: Path) -> None:
         f"speedup {report['speedup']:.1f}x; confidence at {conf.get('start_ned_m', '-')}: "
         f"{_fmt(conf.get('max'))}"
     )
-    out = report_path.parent
+    out = report_path.parent if out_dir is None else out_dir
     for name, rel in report.get("plots", {}).items():
         con.print(f"plot {name}: {out / rel}")
+    if not report.get("plots"):
+        con.print(f"plots: none ({report.get('plots_note') or 'no trial finished'})")
     con.print(f"report: {report_path}")

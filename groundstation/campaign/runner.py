@@ -230,7 +230,7 @@ def run_campaign(
         if old_term is not None:
             signal.signal(signal.SIGTERM, old_term)
     complete = not interrupted and len(st.results) == cfg.trials
-    plots = plot_campaign(st.report(complete), out_dir, cfg.scoring.rest_height_m) if st.results else {}
+    plots = plot_campaign(st.report(complete), out_dir, cfg.scoring.rest_height_m)  # also with no trial flown
     report = st.report(complete, plots)
     write_report(report_path, report)
     if interrupted:

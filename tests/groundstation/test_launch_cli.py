@@ -3,25 +3,32 @@
 import subprocess
 import sys
 
-from groundstation.campaign.cli import main as campaign_main
-from groundstation.launch import main as launch_main
+from groundstation.__main__ import main as groundstation_main
+
+
+def launch_main(argv):
+    return groundstation_main(["launch", *argv])
+
+
+def campaign_main(argv):
+    return groundstation_main(["campaign", *argv])
 
 
 def test_missing_model_is_named(tmp_path, capsys):
     missing = str(tmp_path / "nope.pt")
-    assert launch_main(["--model", missing, "--out", str(tmp_path)]) == 1
-    assert campaign_main(["--model", missing, "--out", str(tmp_path)]) == 1
-    assert capsys.readouterr().err.count(f"model not found: {missing}") == 2
+    assert launch_main(["--model", missing, "--out", str(tmp_path)]) == 2
+    assert campaign_main(["--model", missing, "--out", str(tmp_path)]) == 2
+    assert capsys.readouterr().err.count(f"--model: got {missing!r} (no such file)") == 2
 
 
 def test_bad_config_values_name_the_field(tmp_path, capsys):
-    assert campaign_main(["--trials", "0", "--out", str(tmp_path)]) == 1
-    assert "'trials'" in capsys.readouterr().err
-    assert campaign_main(["--set", "scoring.success_radius_xy_m=-2", "--out", str(tmp_path)]) == 1
+    assert campaign_main(["--trials", "0", "--out", str(tmp_path)]) == 2
+    assert "--trials: got 0" in capsys.readouterr().err
+    assert campaign_main(["--set", "scoring.success_radius_xy_m=-2", "--out", str(tmp_path)]) == 2
     assert "scoring.success_radius_xy_m" in capsys.readouterr().err
-    assert campaign_main(["--set", "trial.timeout_sim_s", "--out", str(tmp_path)]) == 1
-    assert "expected KEY=VALUE" in capsys.readouterr().err
-    assert campaign_main(["--workers", "4", "--set", "first_instance=8"]) == 1
+    assert campaign_main(["--set", "trial.timeout_sim_s", "--out", str(tmp_path)]) == 2
+    assert "KEY=VALUE" in capsys.readouterr().err
+    assert campaign_main(["--workers", "4", "--set", "first_instance=8"]) == 2
     assert "exceeds 10 instances" in capsys.readouterr().err
 
 
