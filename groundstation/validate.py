@@ -12,7 +12,8 @@ from typing import Any
 
 import yaml
 
-from msgs.cli import ArgParser, UsageError, config_refusal
+from msgs import inputs
+from msgs.cli import ArgParser, UsageError, config_refusal, flags_given
 from msgs.config import ConfigError
 from msgs.inputs import (
     check_condition,
@@ -29,8 +30,6 @@ from msgs.inputs import (
 from msgs.keys import MAX_INSTANCES
 
 SEED_MAX = 2**31 - 1
-SITL_MIN_HEIGHT_M = 2.0  # sitl.app.config.ScenarioConfig: a start needs D <= -2 m
-SITL_MAX_HEIGHT_M = 3000.0
 IMAGE_SUFFIXES = (".jpg", ".jpeg", ".png")  # groundstation.dataset.yolo.IMAGE_SUFFIXES
 HELIPADCAT_COLUMNS = ("Helipad_number", "zoom", "groundtruth", "category", "minX", "minY", "maxX", "maxY")
 
@@ -57,17 +56,8 @@ def world_extent_m(world_config: str | None = None) -> float:
 
 
 def check_start_ned(arg: str, ned: Sequence[float], extent_m: float | None = None) -> None:
-    """A start above the ground and over the world: D <= -2 m (SITL minimum), height <= 3000 m,
-    |N|, |E| within the world's extent."""
-    n, e, d = (float(v) for v in ned)
-    extent = world_extent_m() if extent_m is None else extent_m
-    ok = max(abs(n), abs(e)) <= extent and -SITL_MAX_HEIGHT_M <= d <= -SITL_MIN_HEIGHT_M
-    if not ok:
-        raise UsageError(
-            arg, f"<{n:g} {e:g} {d:g}>",
-            f"|N|, |E| <= {extent:g} m (the world's extent) and -{SITL_MAX_HEIGHT_M:g} <= D <= -{SITL_MIN_HEIGHT_M:g} m "
-            "(NED: D negative is above the pad)",
-        )  # fmt: skip
+    """A start above the ground and over the world (msgs.inputs.check_start_ned, this world's extent)."""
+    inputs.check_start_ned(arg, ned, world_extent_m() if extent_m is None else extent_m)
 
 
 def check_seed(arg: str, seed: int | None) -> None:
@@ -145,10 +135,10 @@ def check_campaign(cfg: Any, report: str | None = None) -> None:
             cfg.start.half_range_xy_m,
             f"0 to {extent:g} m (the world's extent)",
         )
-    if cfg.start.height_max_m > SITL_MAX_HEIGHT_M or cfg.start.height_min_m < SITL_MIN_HEIGHT_M:
+    if cfg.start.height_max_m > inputs.SITL_MAX_HEIGHT_M or cfg.start.height_min_m < inputs.SITL_MIN_HEIGHT_M:
         raise UsageError(
             "--set start.height_min_m/height_max_m", f"<{cfg.start.height_min_m:g}-{cfg.start.height_max_m:g} m>",
-            f"{SITL_MIN_HEIGHT_M:g} to {SITL_MAX_HEIGHT_M:g} m",
+            f"{inputs.SITL_MIN_HEIGHT_M:g} to {inputs.SITL_MAX_HEIGHT_M:g} m",
         )  # fmt: skip
     check_start_ned("--set probe.start_ned_m", cfg.probe.start_ned_m, extent)
     check_start_ned("--set processes.staging_ned_m", p.staging_ned_m, extent)
@@ -182,14 +172,16 @@ def load_campaign(args: Any, extra: dict[str, Any] | None = None, report: str | 
     }
     if getattr(args, "no_progress", False):
         over["progress"] = False
-    over.update(campaign_set_keys(getattr(args, "set", [])))
+    set_over = campaign_set_keys(getattr(args, "set", []))
+    flags = flags_given(over, CAMPAIGN_FLAGS, set_over)
+    over.update(set_over)
     over.update(extra or {})
     if getattr(args, "config", None) is not None:
         check_yaml_file("--config", args.config)
     try:
         cfg = load_campaign_config(getattr(args, "config", None), over)
     except ConfigError as exc:
-        raise config_refusal(exc, CAMPAIGN_FLAGS) from None
+        raise config_refusal(exc, flags) from None
     check_campaign(cfg, report)
     return cfg
 

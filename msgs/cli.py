@@ -108,18 +108,29 @@ class ArgParser(argparse.ArgumentParser):
 _FIELD_ERROR = re.compile(r"^(?P<src>.*?): field '(?P<loc>[^']*)': (?P<msg>.*) \(got (?P<got>.*)\)$")
 
 
-def config_refusal(
-    exc: ConfigError, flags: dict[str, str] | None = None, set_arg: str = "--set"
-) -> UsageError:
-    """A config loader's error as a refusal naming the flag (``flags``: field -> flag) or ``--set FIELD``."""
+def config_refusal(exc: ConfigError, flags: dict[str, str] | None = None) -> UsageError:
+    """A config loader's error as a refusal naming where the bad value came from: ``flags`` maps the
+    fields given on the command line to their flag (``flags_given``); any other field is named with
+    its file (``configs/sitl.yaml: clock.mode``)."""
     first = str(exc).splitlines()[0] if str(exc) else ""
     m = _FIELD_ERROR.match(first)
     if m is None:
         return _Plain(one_line(exc))
-    loc = m["loc"]
-    arg = (flags or {}).get(loc) or f"{set_arg} {loc}"
+    loc, src, flags = m["loc"], m["src"], flags or {}
+    arg = flags.get(loc) or next((f for k, f in flags.items() if k.startswith(loc + ".")), None)
+    if arg is None:
+        arg = f"{src}: {loc}" if src.endswith((".yaml", ".yml", ".json")) else loc
+    if m["msg"].startswith("unknown key"):
+        return UsageError(arg, _Raw(m["got"]), "the fields of this config", why="unknown key")
     allowed = re.sub(r"^(Input should be|Value error,) ", "", m["msg"])
     return UsageError(arg, _Raw(m["got"]), allowed)
+
+
+def flags_given(overrides: dict[str, Any], flags: dict[str, str], set_keys: Iterable[str] = ()) -> dict[str, str]:
+    """The ``flags`` (field -> flag) whose field ``overrides`` sets, plus ``--set KEY`` for each set key."""
+    out = {k: f for k, f in flags.items() if overrides.get(k) is not None}
+    out.update({k: f"--set {k}" for k in set_keys})
+    return out
 
 
 class _Plain(UsageError):

@@ -53,6 +53,26 @@ def check_range(arg: str, value: float | int, lo: float | None, hi: float | None
         raise UsageError(arg, value, f"{lo_s} to {hi_s}{(' ' + unit) if unit else ''}")
 
 
+SITL_MIN_HEIGHT_M = 2.0  # sitl.app.config.ScenarioConfig: a start needs D <= -2 m
+SITL_MAX_HEIGHT_M = 3000.0
+
+
+def check_start_ned(arg: str, ned: Any, extent_m: float) -> None:
+    """A start above the ground and over the world: -3000 <= D <= -2 m (the SITL's start box) and
+    |N|, |E| <= ``extent_m`` (the world's extent: beyond it the camera sees nothing)."""
+    try:
+        n, e, d = (float(v) for v in ned)
+    except (TypeError, ValueError):
+        raise UsageError(arg, ned, "three numbers N E D, m") from None
+    ok = max(abs(n), abs(e)) <= extent_m and -SITL_MAX_HEIGHT_M <= d <= -SITL_MIN_HEIGHT_M
+    if not ok:
+        raise UsageError(
+            arg, f"<{n:g} {e:g} {d:g}>",
+            f"|N|, |E| <= {extent_m:g} m (the world's extent) and -{SITL_MAX_HEIGHT_M:g} <= D <= "
+            f"-{SITL_MIN_HEIGHT_M:g} m (NED: D negative is above the pad)",
+        )  # fmt: skip
+
+
 # -- files and folders -------------------------------------------------------------------------------
 
 

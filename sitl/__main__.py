@@ -9,7 +9,17 @@ import signal
 import sys
 import threading
 
+from msgs.cli import ExitCode, UsageError, closest, config_refusal, flags_given, guard, listing, one_line
 from msgs.config import ConfigError
+from msgs.inputs import (
+    check_condition,
+    check_file,
+    check_out_file,
+    check_override_keys,
+    check_port,
+    check_start_ned,
+    config_keys,
+)
 from msgs.keys import Keys, instance_ports
 from msgs.lockstep import ClockMode
 
@@ -53,35 +63,105 @@ def overrides_from(args: argparse.Namespace) -> dict:
         "zenoh.port": args.zenoh_port,
         "scenario.camera": False if args.no_camera else None,
     }
-    for item in args.set:
-        name, sep, value = item.partition("=")
-        if not sep:
-            raise ConfigError(f"--set {item!r}: expected PARAM=VALUE")
-        try:
-            o[f"params.{name}"] = float(value)
-        except ValueError:
-            raise ConfigError(f"--set {item!r}: value is not a number") from None
+    o.update(set_overrides(args.set))
     return o
 
 
+def set_overrides(items: list[str]) -> dict:
+    """``--set``: ``PARAM=V`` sets an autopilot parameter (PX4 name); ``a.b=V`` (dotted) any config field.
+
+    Refuses unknown names with the nearest valid ones, and values outside a parameter's range."""
+    import yaml
+
+    from sitl.app.config import SitlConfig
+    from sitl.autopilot.params import SPECS, ParamError, ParamStore
+
+    o: dict = {}
+    for item in items:
+        name, sep, value = item.partition("=")
+        name = name.strip()
+        if not sep or not name:
+            raise UsageError("--set", item, "PARAM=VALUE (an autopilot parameter) or a.b=VALUE (a config field)")
+        if "." in name:
+            check_override_keys(SitlConfig, [name])
+            o[name] = yaml.safe_load(value)
+            continue
+        spec = SPECS.get(name)
+        if spec is None:
+            near = closest(name, [*SPECS, *config_keys(SitlConfig)])
+            raise UsageError("--set", name, f"an autopilot parameter or a dotted config field; nearest: {listing(near)}",
+                             why="unknown parameter")  # fmt: skip
+        try:
+            number = float(value)
+        except ValueError:
+            raise UsageError(f"--set {name}", value, f"a number in [{spec.lo:g}, {spec.hi:g}] {spec.unit}") from None
+        try:
+            ParamStore({name: number})
+        except ParamError:
+            allowed = f"{spec.lo:g} to {spec.hi:g} {spec.unit}".strip()
+            allowed += f", one of {list(spec.allowed)}" if spec.allowed is not None else ""
+            raise UsageError(f"--set {name}", number, allowed) from None
+        o[f"params.{name}"] = number
+    return o
+
+
+SITL_FLAGS = {
+    "instance": "--instance", "clock.mode": "--clock", "scenario.start_ned_m": "--start-ned",
+    "scenario.yaw_deg": "--yaw-deg", "scenario.condition": "--condition", "scenario.seed": "--seed",
+    "mavlink.offboard_port": "--offboard-port", "mavlink.gcs_port": "--gcs-port", "zenoh.port": "--zenoh-port",
+    "mavlink.gcs_signing_key_file": "--signing-key",
+}  # fmt: skip
+
+
+def check_inputs(cfg, args: argparse.Namespace, ports) -> None:
+    """Everything the SITL is given, before it opens a port or starts its renderer (UsageError)."""
+    from sitl.world.config import load_world_config
+
+    s = cfg.scenario
+    check_condition("--condition", s.condition)
+    for flag, path in (("--set vehicle_config", cfg.vehicle_config), ("--set camera_config", cfg.camera_config),
+                       ("--set world_config", cfg.world_config), ("--signing-key", cfg.mavlink.gcs_signing_key_file)):  # fmt: skip
+        if path is not None:
+            check_file(flag, path)
+    if s.start_ned_m is not None:
+        check_start_ned("--start-ned", s.start_ned_m, load_world_config(cfg.world_config).extent_m)
+    check_port("--zenoh-port", cfg.zenoh.port or ports.zenoh_port, cfg.zenoh.listen_host)
+    for flag, port in (("mavlink.local_offboard_port", cfg.mavlink.local_offboard_port),
+                       ("mavlink.local_gcs_port", cfg.mavlink.local_gcs_port)):  # fmt: skip
+        if port:
+            check_port(flag, port, cfg.mavlink.bind_host, "udp")
+    if args.stats_out:
+        check_out_file("--stats-out", args.stats_out)
+
+
 def main(argv: list[str] | None = None) -> int:
+    """Exit status (docs/cli.md): 0 stopped cleanly, 2 input refused (nothing opened), 3 start-up failed."""
     args = parse_args(argv)
+    if args.log_level.upper() not in logging.getLevelNamesMapping():
+        raise UsageError("--log-level", args.log_level, "DEBUG, INFO, WARNING, ERROR")
     logging.basicConfig(level=args.log_level.upper(), stream=sys.stderr,
                         format="%(asctime)s %(levelname)s %(name)s: %(message)s")  # fmt: skip
     from sitl.app.config import DEFAULT_CONFIG_PATH, load_sitl_config
     from sitl.app.launch import LaunchError, build
 
+    over = overrides_from(args)
     try:
-        cfg = load_sitl_config(args.config or DEFAULT_CONFIG_PATH, overrides_from(args))
-        ports, keys = instance_ports(cfg.instance), Keys.for_instance(cfg.instance)
+        cfg = load_sitl_config(args.config or DEFAULT_CONFIG_PATH, over)
+    except ConfigError as exc:
+        set_keys = set(set_overrides(args.set))
+        flags = flags_given({k: v for k, v in over.items() if k not in set_keys}, SITL_FLAGS, set_keys)
+        raise config_refusal(exc, flags) from None
+    ports, keys = instance_ports(cfg.instance), Keys.for_instance(cfg.instance)
+    check_inputs(cfg, args, ports)
+    try:
         proc, endpoint = build(cfg, ports, keys)
     except (ConfigError, LaunchError) as exc:
-        print(f"sitl: error: {exc}", file=sys.stderr)
-        return 2
+        print(f"sitl: error: {one_line(exc)}", file=sys.stderr)
+        return ExitCode.INFRA
     except Exception as exc:  # anything else at start-up: the traceback for the log, one line for people
         log.exception("start-up failed")
-        print(f"sitl: error: start-up failed: {type(exc).__name__}: {exc}", file=sys.stderr)
-        return 1
+        print(f"sitl: error: start-up failed: {type(exc).__name__}: {one_line(exc)}", file=sys.stderr)
+        return ExitCode.INFRA
     stop = threading.Event()
 
     def _on_signal(*_) -> None:
@@ -107,4 +187,4 @@ def main(argv: list[str] | None = None) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    sys.exit(guard("python -m sitl", main))

@@ -122,9 +122,9 @@ def test_busy_port_is_one_clear_error():
         port = busy.getsockname()[1]
         r = _run_sitl("--no-camera", "--zenoh-port", str(port), "--offboard-port", str(free_port()),
                       "--gcs-port", str(free_port()))  # fmt: skip
-    assert r.returncode != 0
-    err = [line for line in r.stderr.splitlines() if line.startswith("sitl: error:")]
-    assert len(err) == 1 and str(port) in err[0], r.stderr[-2000:]
+    assert r.returncode == 2  # refused before anything is opened (docs/cli.md)
+    err = r.stderr.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("python -m sitl: --zenoh-port: got") and str(port) in err[0], r.stderr
 
 
 def test_busy_udp_port_is_one_clear_error(tmp_path):
@@ -134,10 +134,9 @@ def test_busy_udp_port_is_one_clear_error(tmp_path):
         cfg = tmp_path / "sitl.yaml"
         cfg.write_text(f"mavlink:\n  local_offboard_port: {port}\n")
         r = _run_sitl("--config", str(cfg), "--no-camera", "--zenoh-port", str(free_port(socket.SOCK_STREAM)))
-    assert r.returncode != 0
-    assert r.stderr.strip().splitlines()[-1].startswith("sitl: error: MAVLink offboard link: cannot bind"), (
-        r.stderr
-    )
+    assert r.returncode == 2
+    err = r.stderr.strip().splitlines()
+    assert len(err) == 1 and "mavlink.local_offboard_port" in err[0] and "already in use" in err[0], r.stderr
 
 
 @pytest.mark.parametrize(
@@ -154,4 +153,5 @@ def test_invalid_config_names_the_field(tmp_path, yaml_text, args, field):
     cfg.write_text(yaml_text)
     r = _run_sitl("--config", str(cfg), "--no-camera", *args, timeout_s=30.0)
     assert r.returncode == 2
-    assert r.stderr.startswith("sitl: error:") and field in r.stderr, r.stderr
+    assert r.stderr.startswith("python -m sitl: ") and field in r.stderr, r.stderr
+    assert len(r.stderr.strip().splitlines()) == 1, r.stderr
