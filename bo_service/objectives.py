@@ -18,8 +18,7 @@ import numpy as np
 
 from bo_service.config import Aggregate, ObjectiveKind, StudyConfig, SyntheticNoise
 from bo_service.optimiser import Observation
-
-WILSON_Z95 = 1.959963984540054
+from groundstation.campaign.scoring import wilson_interval as campaign_wilson
 
 
 @dataclass(frozen=True)
@@ -50,15 +49,11 @@ class ConditionResult:
         return cls(**fields)
 
 
-def wilson_interval(successes: float, trials: int, z: float = WILSON_Z95) -> tuple[float, float]:
-    """Wilson score interval of a binomial proportion (95% for the default z)."""
+def wilson_interval(successes: float, trials: int) -> tuple[float, float]:
+    """The campaigns' Wilson 95% interval; a fractional (synthetic, noise-free) count is rounded."""
     if trials <= 0:
         raise ValueError(f"trials must be positive, got {trials}")
-    p = successes / trials
-    denom = 1.0 + z * z / trials
-    centre = (p + z * z / (2 * trials)) / denom
-    half = z * math.sqrt(p * (1 - p) / trials + z * z / (4 * trials * trials)) / denom
-    return max(0.0, centre - half), min(1.0, centre + half)
+    return campaign_wilson(round(successes), trials)
 
 
 def binomial_var(result: ConditionResult) -> float:

@@ -10,10 +10,10 @@ from companion.perception.detector import (
     Detector,
     EnsembleDetector,
     load_checkpoint,
-    load_detector,
     save_checkpoint,
     weights_sha256,
 )
+from companion.perception.loading import load_detector
 from companion.perception.model import HelipadNet
 
 __all__ = [

@@ -1,4 +1,6 @@
-"""Inference: ``load_detector(path) -> Detector`` with ``detect(image_bgr) -> list[Detection]``.
+"""Inference: :class:`Detector` with ``detect(image_bgr) -> list[Detection]``, checkpoints, ensembles.
+
+``companion.perception.loading.load_detector(path)`` picks the implementation for a model file.
 
 A checkpoint is a ``torch.save`` dict ``{"format", "config", "state_dict", "meta"}`` (loaded with
 ``weights_only=True``), so it always rebuilds the network it was trained as. A directory holding
@@ -11,7 +13,6 @@ from __future__ import annotations
 
 import copy
 import hashlib
-import json
 import logging
 import math
 import threading
@@ -222,36 +223,3 @@ def _check_image(image_bgr: np.ndarray) -> None:
         raise ValueError(f"detect: image must be a uint8 HxWx3 BGR array, got {desc}")
     if min(image_bgr.shape[:2]) < 8:
         raise ValueError(f"detect: image too small ({image_bgr.shape[1]}x{image_bgr.shape[0]} px)")
-
-
-def load_detector(path: str | Path, overrides: dict | None = None) -> Detector | EnsembleDetector:
-    """A checkpoint file -> :class:`Detector`; an ensemble directory -> :class:`EnsembleDetector`.
-
-    ``overrides`` change inference fields of the stored config (e.g. ``{"conf_threshold": 0.1}``);
-    architecture fields cannot be overridden (they must match the weights). Sets torch's thread count
-    from the config (process-wide: the companion runs one detector; training code never calls this).
-    """
-    p = Path(path)
-    if p.suffix == ".onnx":
-        from companion.perception.onnx_runtime import load_onnx_detector
-
-        det = load_onnx_detector(p)
-        return det.with_config(**overrides) if overrides else det
-    if p.is_dir():
-        manifest = p / ENSEMBLE_MANIFEST
-        if not manifest.is_file():
-            raise FileNotFoundError(f"{p}: a directory model needs {ENSEMBLE_MANIFEST}")
-        names = json.loads(manifest.read_text())["members"]
-        members = [_single(p / n, overrides) for n in names]
-        log.info("loaded ensemble of %d members from %s", len(members), p)
-        torch.set_num_threads(members[0].cfg.num_threads)
-        return EnsembleDetector(members, members[0].cfg)
-    det = _single(p, overrides)
-    torch.set_num_threads(det.cfg.num_threads)
-    return det
-
-
-def _single(path: Path, overrides: dict | None) -> Detector:
-    model, cfg, meta = load_checkpoint(path)
-    det = Detector(model, cfg, meta)
-    return det.with_config(**overrides) if overrides else det

@@ -109,3 +109,13 @@ def test_wilson_interval_matches_the_textbook():
     assert lo == 0.0 and hi == pytest.approx(0.2775, abs=1e-4)
     with pytest.raises(ValueError, match="trials"):
         wilson_interval(1, 0)
+
+
+def test_one_wilson_interval_for_the_service_and_the_campaigns():
+    from scipy.stats import binomtest
+
+    from groundstation.campaign.scoring import wilson_interval as campaign_wilson
+
+    for k, n in ((0, 10), (3, 10), (7, 7), (1, 2)):
+        ci = binomtest(k, n).proportion_ci(method="wilson")
+        assert wilson_interval(k, n) == campaign_wilson(k, n) == (ci.low, ci.high)
