@@ -8,7 +8,8 @@ process converts to the vehicle controller's ``Reference``.
 Simplifications (and why): no RC, so POSCTL holds position; on the ground in a non-climbing mode the
 rotors idle at zero command (the gear carries the weight, the controller has nothing useful to do);
 home is the local NED origin (DESIGN.md: origin at home); offboard position setpoints are flown as a
-velocity-limited approach (P gain MPC_XY_P) rather than PX4's full trajectory generator.
+velocity-limited approach (P gain MPC_XY_P) rather than PX4's full trajectory generator. PX4's
+preflight refusals and its drifting altitude estimate are options (``sitl/autopilot/health.py``).
 """
 
 from __future__ import annotations
@@ -21,6 +22,7 @@ from enum import Enum, IntEnum
 import numpy as np
 
 from msgs.lockstep import elapsed_s
+from sitl.autopilot.health import ARM_DENIED_HEALTH, PreflightHealth
 from sitl.autopilot.land_detector import LandDetector, LandedState, VehicleView
 from sitl.autopilot.modes import FlightMode
 from sitl.autopilot.params import OffboardLossAction, ParamStore
@@ -91,6 +93,7 @@ class Autopilot:
         self.armed = False
         self.mode = FlightMode.HOLD
         self.land_detector = LandDetector(landed=True)
+        self.health = PreflightHealth(params)
         self._latched_pos = np.zeros(3)
         self._latched_yaw = 0.0
         self._takeoff_target_d_m = 0.0
@@ -118,19 +121,23 @@ class Autopilot:
         return LandedState.IN_AIR
 
     def offboard_stream_ok(self, t_s: float) -> bool:
-        return self._setpoint is not None and elapsed_s(t_s, self._setpoint_t_s) <= self.params["COM_OF_LOSS_T"]
+        return (
+            self._setpoint is not None and elapsed_s(t_s, self._setpoint_t_s) <= self.params["COM_OF_LOSS_T"]
+        )
 
     # ---- scenario resets (sim control) --------------------------------------------------------
     def reset_hover(self, view: VehicleView) -> None:
         """Armed, in Hold, latched where the vehicle is (a reset to a hovering start)."""
         self.armed, self._flew_since_arm, self._armed_at_s = True, True, view.t_s
         self.land_detector.reset(landed=False)
+        self.health.rewind()
         self._setpoint, self._setpoint_t_s = None, -math.inf
         self._enter(FlightMode.HOLD, view)
 
     def reset_ground(self, view: VehicleView) -> None:
         self.armed, self._flew_since_arm = False, False
         self.land_detector.reset(landed=True)
+        self.health.rewind()
         self._setpoint, self._setpoint_t_s = None, -math.inf
         self._enter(FlightMode.HOLD, view)
 
@@ -142,6 +149,10 @@ class Autopilot:
             return Result.DENIED, "arming in the air refused"
         if self.mode is FlightMode.OFFBOARD and not self.offboard_stream_ok(view.t_s):
             return Result.DENIED, "offboard mode without setpoints"
+        failures = self.health.failures(view.t_s)
+        if failures and not force:
+            log.info("arming refused at t=%.2f s: %s", view.t_s, "; ".join(failures))
+            return Result.TEMPORARILY_REJECTED, ARM_DENIED_HEALTH
         self.armed, self._flew_since_arm, self._armed_at_s = True, False, view.t_s
         self._landed_since_s = None
         if self.mode in (FlightMode.LAND, FlightMode.TAKEOFF):
@@ -206,6 +217,7 @@ class Autopilot:
             self._landed_since_s = view.t_s
             log.info("landed at t=%.2f s", view.t_s)
         self._auto_disarm(view)
+        self.health.advance(view.t_s, airborne=not landed)
         self._failsafes(view)
         if not self.armed:
             return OFF
@@ -219,6 +231,7 @@ class Autopilot:
             since = self._landed_since_s if self._landed_since_s is not None else view.t_s
             if delay >= 0 and elapsed_s(view.t_s, since) >= delay:
                 self.disarm(view, reason="auto-disarm after landing")
+                self.health.on_auto_disarm(view.t_s)
         else:
             delay = self.params["COM_DISARM_PRFLT"]
             if delay >= 0 and elapsed_s(view.t_s, self._armed_at_s) >= delay:
@@ -273,7 +286,8 @@ class Autopilot:
     def _takeoff_target(self, view: VehicleView) -> ControlTarget:
         speed = self.params["MPC_TKO_SPEED"]
         carrot_d = max(
-            self._takeoff_target_d_m, self._takeoff_start_d_m - speed * elapsed_s(view.t_s, self._takeoff_start_s)
+            self._takeoff_target_d_m,
+            self._takeoff_start_d_m - speed * elapsed_s(view.t_s, self._takeoff_start_s),
         )
         climbing = carrot_d > self._takeoff_target_d_m
         pos = np.array([self._latched_pos[0], self._latched_pos[1], carrot_d])

@@ -69,11 +69,44 @@ PARAMS: tuple[ParamSpec, ...] = (
     ParamSpec("MPC_LAND_ALT2", 5.0, 0.0, 122.0, "m", "Below this height land descends at MPC_LAND_SPEED"),
     ParamSpec("MPC_YAWRAUTO_MAX", 45.0, 5.0, 360.0, "deg/s", "Maximum yaw rate (auto and offboard)"),
     ParamSpec("MPC_XY_P", 0.95, 0.0, 2.0, "1/s", "Offboard position-setpoint gain (error to velocity)"),
-    ParamSpec("MPC_ACC_HOR", 3.0, 0.5, 10.0, "m/s^2", "Horizontal acceleration; position setpoints brake at half of it"),
+    ParamSpec(
+        "MPC_ACC_HOR",
+        3.0,
+        0.5,
+        10.0,
+        "m/s^2",
+        "Horizontal acceleration; position setpoints brake at half of it",
+    ),
     ParamSpec("LNDMC_Z_VEL_MAX", 0.25, 0.05, 2.0, "m/s", "Land detector: maximum vertical speed"),
     ParamSpec("LNDMC_XY_VEL_MAX", 1.5, 0.1, 5.0, "m/s", "Land detector: maximum horizontal speed"),
     ParamSpec("LNDMC_ROT_MAX", 20.0, 1.0, 90.0, "deg/s", "Land detector: maximum rotation rate"),
     ParamSpec("LNDMC_TRIG_TIME", 1.0, 0.1, 10.0, "s", "Land detector: time the conditions must hold"),
+    # PX4 behaviours a ground station must cope with (sitl/autopilot/health.py); off by default here
+    ParamSpec(
+        "COM_OBC_LOSS_T",
+        -1.0,
+        -1.0,
+        60.0,
+        "s",
+        "Onboard (mission computer) link loss time: after it, arming is refused until the link is back "
+        "(<0: off; PX4 5 s)",
+    ),  # fmt: skip
+    ParamSpec(
+        "SIM_DISARM_HLTH",
+        0.0,
+        0.0,
+        120.0,
+        "s",
+        "SITL only: after an auto-disarm, arming is temporarily rejected this long (PX4's health checks settling)",
+    ),  # fmt: skip
+    ParamSpec(
+        "SIM_Z_DRIFT",
+        0.0,
+        -1.0,
+        1.0,
+        "m/s",
+        "SITL only: drift of the reported altitude estimate while airborne (local z grows by this per second)",
+    ),  # fmt: skip
 )
 
 SPECS: dict[str, ParamSpec] = {p.name: p for p in PARAMS}

@@ -4,10 +4,16 @@ Two links (offboard API and ground station), one receive thread, one wall-clock 
 every clock mode: MAVSDK drops a link after 3 s of wall time without one), and ``tick(snapshot)`` called by
 the sim loop to send the telemetry streams that are due in sim time. Commands act on the autopilot
 through a ``Host`` (the process), under its lock, at the sim time the host reports.
+
+PX4's preflight behaviours (sitl/autopilot/health.py, off by default) show here: the onboard link's
+heartbeats are watched (wall clock) and its loss announced by STATUSTEXT, a refused command's reason
+goes out as STATUSTEXT, SYS_STATUS clears the pre-arm bit while arming would be refused, and the
+reported altitudes carry the estimator's drift.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 import math
 import select
@@ -20,6 +26,7 @@ from typing import Protocol
 
 from pymavlink.dialects.v20 import common as mavlink2
 
+from msgs.profiling import name_os_thread
 from sitl.autopilot import (
     Autopilot,
     FlightMode,
@@ -31,6 +38,7 @@ from sitl.autopilot import (
     VehicleView,
     mode_from_px4,
 )
+from sitl.autopilot.health import MISSION_COMPUTER_LOST, MISSION_COMPUTER_REGAINED
 from sitl.mavlink import telemetry
 from sitl.mavlink.link import MavLink
 
@@ -112,6 +120,7 @@ class MavlinkEndpoint:
             "PARAM_REQUEST_LIST": self._on_param_list,
             "PARAM_REQUEST_READ": self._on_param_read,
             "PARAM_SET": self._on_param_set,
+            "HEARTBEAT": self._on_heartbeat,
         }
 
     # ---- threads -------------------------------------------------------------------------------
@@ -129,6 +138,7 @@ class MavlinkEndpoint:
             link.close()
 
     def _rx_loop(self) -> None:
+        name_os_thread("sitl-mav-rx")
         socks = {link.sock: link for link in self.links.values()}
         while not self._stop.is_set():
             try:
@@ -141,11 +151,17 @@ class MavlinkEndpoint:
 
     def _heartbeat_loop(self) -> None:
         """1 Hz on the wall clock; a mode/arming change goes out at once (at most every 0.2 s)."""
+        name_os_thread("sitl-mav-hb")
         while not self._stop.wait(0.05):
             gap = time.monotonic() - self._last_heartbeat_wall_s
             changed = self._mode_armed != self._sent_mode_armed
             if gap >= HEARTBEAT_PERIOD_S - 0.025 or (changed and gap >= PROMPT_HEARTBEAT_MIN_GAP_S):
                 self.send_heartbeat()
+            with self.host.lock:
+                lost = self.host.autopilot.health.check_onboard(time.monotonic())
+            if lost:
+                log.warning("onboard link silent: %s", MISSION_COMPUTER_LOST)
+                self.statustext(MISSION_COMPUTER_LOST, mavlink2.MAV_SEVERITY_CRITICAL)
 
     def send_heartbeat(self) -> None:
         with self._hb_lock:
@@ -154,14 +170,31 @@ class MavlinkEndpoint:
                 link.send(telemetry.heartbeat(link.mav, self.mav_type, armed, mode))
             self._last_heartbeat_wall_s = time.monotonic()
 
+    def statustext(self, text: str, severity: int = mavlink2.MAV_SEVERITY_CRITICAL) -> None:
+        """STATUSTEXT on every link (PX4 tells every link why it refused)."""
+        for link in self.links.values():
+            link.send(link.mav.statustext_encode(severity, text.encode()[:50]))
+        self.stats["statustext"] += 1
+
     # ---- telemetry (sim loop) -----------------------------------------------------------------
+    def _build(self, name: str, link: MavLink, snap: telemetry.Snapshot) -> mavlink2.MAVLink_message:
+        """A telemetry message as the estimator reports it: altitudes with its drift, health with the
+        pre-arm bit cleared while arming would be refused."""
+        ap = self.host.autopilot
+        if name == "SYS_STATUS":
+            return telemetry.sys_status(link.mav, prearm_ok=not ap.health.failures(snap.t_s))
+        bias = ap.health.alt_bias_m
+        if bias:
+            snap = dataclasses.replace(snap, pos_ned_m=snap.pos_ned_m + [0.0, 0.0, bias])
+        return telemetry.build(name, link.mav, snap, self.home)
+
     def tick(self, snap: telemetry.Snapshot) -> None:
         """Send what is due at ``snap.t_s``; report a mode/arming change by a prompt heartbeat."""
         self._snapshot = snap
         self._mode_armed = (snap.mode, snap.armed)  # the heartbeat thread reports a change promptly
         for name, link in self.links.items():
             for msg_name in self.schedules[name].due(snap.t_s):
-                link.send(telemetry.build(msg_name, link.mav, snap, self.home))
+                link.send(self._build(msg_name, link, snap))
 
     def send_now(self, snap: telemetry.Snapshot, names: tuple[str, ...], heartbeat: bool = False) -> None:
         """Send ``names`` for ``snap`` on every link now (lockstep: the pose a frame was rendered from),
@@ -172,7 +205,7 @@ class MavlinkEndpoint:
             self.send_heartbeat()
         for link in self.links.values():
             for msg_name in names:
-                link.send(telemetry.build(msg_name, link.mav, snap, self.home))
+                link.send(self._build(msg_name, link, snap))
 
     def rewind(self) -> None:
         for s in self.schedules.values():
@@ -249,7 +282,18 @@ class MavlinkEndpoint:
                 result, why = Result.UNSUPPORTED, "command not supported"
             self._mode_armed = (ap.mode, ap.armed)
         log.info("command %d on %s link: %s (%s)", command, link.name, result.name, why)
+        if result is not Result.ACCEPTED and command != C.MAV_CMD_SET_MESSAGE_INTERVAL:
+            self.statustext(why)
         return result
+
+    def _on_heartbeat(self, link: MavLink, msg: mavlink2.MAVLink_message) -> None:
+        """The onboard link's heartbeats tell the autopilot its mission computer is there."""
+        if link.name != "offboard":
+            return
+        with self.host.lock:
+            back = self.host.autopilot.health.on_onboard_heartbeat(time.monotonic())
+        if back:
+            self.statustext(MISSION_COMPUTER_REGAINED, mavlink2.MAV_SEVERITY_INFO)
 
     @staticmethod
     def _set_mode(ap: Autopilot, view: VehicleView, p: tuple[float, ...]) -> tuple[Result, str]:
@@ -274,7 +318,7 @@ class MavlinkEndpoint:
             return telemetry.home_position(link.mav, self.home, snap.t_s if snap else 0.0)
         if name is None or snap is None:
             return None
-        return telemetry.build(name, link.mav, snap, self.home)
+        return self._build(name, link, snap)
 
     def _set_interval(self, link: MavLink, msg_id: float, interval_us: float) -> Result:
         name = telemetry.STREAM_IDS.get(int(msg_id)) if math.isfinite(msg_id) else None

@@ -88,6 +88,13 @@ def home_position(mav: mavlink2.MAVLink, home: Home, t_s: float) -> mavlink2.MAV
     )  # fmt: skip
 
 
+def sys_status(mav: mavlink2.MAVLink, prearm_ok: bool) -> mavlink2.MAVLink_message:
+    """Sensors present, enabled, healthy; the pre-arm bit (present and enabled) healthy iff ``prearm_ok``."""
+    present = SENSOR_BITS | PREARM_CHECK_BIT
+    health = SENSOR_BITS | (PREARM_CHECK_BIT if prearm_ok else 0)
+    return mav.sys_status_encode(present, present, health, 250, 25000, -1, 100, 0, 0, 0, 0, 0, 0)
+
+
 def _cdeg(yaw_rad: float) -> int:
     return int(round(math.degrees(yaw_rad) % 360.0 * 100)) % 36000
 
@@ -117,8 +124,7 @@ def build(name: str, mav: mavlink2.MAVLink, s: Snapshot, home: Home) -> mavlink2
     if name == "EXTENDED_SYS_STATE":
         return mav.extended_sys_state_encode(mavlink2.MAV_VTOL_STATE_MC, int(s.landed_state))
     if name == "SYS_STATUS":
-        health = SENSOR_BITS | PREARM_CHECK_BIT
-        return mav.sys_status_encode(SENSOR_BITS, SENSOR_BITS, health, 250, 25000, -1, 100, 0, 0, 0, 0, 0, 0)
+        return sys_status(mav, prearm_ok=True)
     if name == "GPS_RAW_INT":
         ground_speed_cm = int(round(math.hypot(v[0], v[1]) * 100))
         cog = _cdeg(math.atan2(v[1], v[0])) if ground_speed_cm > 0 else UINT16_MAX

@@ -136,3 +136,54 @@ def test_moving_on_ground_is_not_landed_and_disarm_in_air_refused():
     for k in range(30):
         ap.step(view(0.1 * k, vel=(0, 0, 0.5), on_ground=True))
     assert not ap.landed
+
+
+def _land_and_auto_disarm(ap, t0=0.0):
+    """Hover, land, touch down; returns the sim time of the auto-disarm (COM_DISARM_LAND after landing)."""
+    hovering(ap, t0, (0.0, 0.0, -10.0))
+    ap.land(view(t0, (0, 0, -10), on_ground=False))
+    for k in range(1, 60):  # airborne for 6 s
+        ap.step(view(t0 + 0.1 * k, (0, 0, -10 + 0.1 * k), vel=(0, 0, 1.0), on_ground=False))
+    t = t0 + 6.0
+    while ap.armed:
+        t = round(t + 0.1, 6)
+        ap.step(view(t, (0, 0, 0), on_ground=True))
+    return t
+
+
+def test_arm_after_auto_disarm_is_temporarily_rejected_until_health_returns():
+    ap = Autopilot(ParamStore({"SIM_DISARM_HLTH": 3.0}))
+    t_disarm = _land_and_auto_disarm(ap)
+    result, why = ap.arm(view(t_disarm + 0.1))
+    assert (
+        result is Result.TEMPORARILY_REJECTED and why == "Arming denied: Resolve system health failures first"
+    )
+    assert ap.health.failures(t_disarm + 2.9) and not ap.armed
+    assert ap.arm(view(t_disarm + 3.0))[0] is Result.ACCEPTED  # health back after SIM_DISARM_HLTH
+    plain = Autopilot(ParamStore())  # off by default: our SITL arms at once, as before
+    t2 = _land_and_auto_disarm(plain)
+    assert plain.arm(view(t2 + 0.1))[0] is Result.ACCEPTED
+
+
+def test_arm_refused_while_the_mission_computer_link_is_lost():
+    ap = Autopilot(ParamStore({"COM_OBC_LOSS_T": 2.0}))
+    h = ap.health
+    assert not h.check_onboard(100.0)  # never seen: nothing to lose (PX4 alike)
+    h.on_onboard_heartbeat(100.0)
+    assert not h.check_onboard(101.9)
+    assert h.check_onboard(102.1) and not h.check_onboard(103.0)  # announced once
+    assert ap.arm(view(0.0))[0] is Result.TEMPORARILY_REJECTED
+    assert h.on_onboard_heartbeat(104.0)  # back
+    assert ap.arm(view(0.1))[0] is Result.ACCEPTED
+
+
+def test_altitude_estimate_drifts_only_while_airborne():
+    ap = Autopilot(ParamStore({"SIM_Z_DRIFT": -0.02}))
+    _land_and_auto_disarm(ap)
+    flown = ap.health.alt_bias_m
+    assert -0.02 * 7.1 <= flown <= -0.02 * 6.0  # 6 s descending + the land detector's 1 s
+    for k in range(50):  # standing on the ground: the bias stays
+        ap.step(view(100.0 + 0.1 * k, (0, 0, 0), on_ground=True))
+    assert ap.health.alt_bias_m == flown
+    ap.reset_ground(view(200.0))
+    assert ap.health.alt_bias_m == 0.0
