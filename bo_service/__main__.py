@@ -2,7 +2,8 @@
 
 ``run`` creates the study (settings from ``configs/study.yaml`` plus flags) or resumes it, and runs to
 a stopping rule. ``--set key=value`` (YAML value, dotted key) overrides any other config field, for
-example ``--set synthetic.noise=binomial``. Exit status: 0 done, 1 a job failed, 2 bad input.
+example ``--set synthetic.noise=binomial``. Exit status (docs/cli.md): 0 done, 1 a job failed, 2 input
+refused before anything was written, 130 interrupted.
 """
 
 from __future__ import annotations
@@ -15,6 +16,7 @@ from typing import Any
 
 import yaml
 
+from msgs.cli import UsageError, guard, one_line_argparse, refuse
 from msgs.config import ConfigError
 
 log = logging.getLogger("bo_service")
@@ -157,17 +159,24 @@ def _cmd_plot(args: argparse.Namespace) -> int:
 
 
 def main(argv: list[str] | None = None) -> int:
-    logging.basicConfig(level=logging.INFO, format="%(asctime)s %(levelname)s %(name)s: %(message)s")
+    """Exit status (docs/cli.md): 0 done, 1 a job failed (or ``best`` found none), 2 input refused."""
+    one_line_argparse()
     args = build_parser().parse_args(argv)
+    prog = f"python -m bo_service {args.command}"
     handler = {"run": _cmd_run, "status": _cmd_status, "best": _cmd_best, "plot": _cmd_plot}[args.command]
     from bo_service.journal import JournalError
+    from bo_service.validate import check_args
 
+    try:
+        check_args(args, _overrides(args) if args.command == "run" else None)  # before any file is written
+    except (UsageError, ConfigError, JournalError) as exc:
+        return refuse(prog, exc)
+    logging.basicConfig(level=logging.INFO, format="%(asctime)s %(levelname)s %(name)s: %(message)s")
     try:
         return handler(args)
     except (ConfigError, JournalError, ValueError) as exc:
-        log.error("%s", exc)
-        return 2
+        return refuse(prog, exc)
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    sys.exit(guard("python -m bo_service", main))

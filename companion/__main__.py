@@ -17,7 +17,10 @@ import sys
 from pathlib import Path
 
 from companion.config import DEFAULT_CONFIG_PATH, load_companion_config
+from msgs.cli import UsageError, config_refusal, flags_given, guard, one_line
 from msgs.config import ConfigError
+from msgs.inputs import check_endpoint, check_file, check_mavsdk_url, check_model, check_out_file
+from msgs.profiling import name_os_thread
 
 log = logging.getLogger("companion")
 
@@ -50,7 +53,10 @@ async def _run(runtime) -> None:
 
 
 def main(argv: list[str] | None = None) -> int:
+    name_os_thread("comp-loop")
     args = parse_args(argv)
+    if args.log_level.upper() not in logging.getLevelNamesMapping():
+        raise UsageError("--log-level", args.log_level, "DEBUG, INFO, WARNING, ERROR")
     logging.basicConfig(level=args.log_level.upper(), format="%(asctime)s %(name)s %(levelname)s %(message)s")
     overrides = {
         "link.instance": args.instance,
@@ -60,12 +66,13 @@ def main(argv: list[str] | None = None) -> int:
         "detector.model_path": args.model,
         "mission.auto_land": args.auto_land,
     }
+    check_file("--config", args.config, "a companion YAML config")
     try:
         cfg = load_companion_config(args.config, overrides)
     except ConfigError as exc:
-        print(f"companion: {exc}", file=sys.stderr)
-        return 2
-    from companion.app import Runtime  # after the config check: these imports pull in torch and MAVSDK
+        raise config_refusal(exc, flags_given(overrides, FLAGS)) from None
+    check_inputs(cfg, args)
+    from companion.app import Runtime  # after the checks: these imports pull in torch and MAVSDK
     from companion.perception import load_detector
 
     try:
@@ -74,11 +81,31 @@ def main(argv: list[str] | None = None) -> int:
             d.model_path, {"num_threads": d.num_threads, "conf_threshold": d.min_confidence}
         )
     except (FileNotFoundError, ValueError) as exc:
-        print(f"companion: detector: {exc}", file=sys.stderr)
-        return 2
+        raise UsageError("--model", str(cfg.detector.model_path), "a loadable detector", why=one_line(exc)) from None
     asyncio.run(_run(Runtime(cfg, detector, args.stats_json)))
     return 0
 
 
+FLAGS = {
+    "link.instance": "--instance", "link.mavlink_url": "--mavlink", "link.zenoh_connect": "--zenoh-connect",
+    "camera.source": "--camera", "detector.model_path": "--model",
+}  # fmt: skip
+
+
+def check_inputs(cfg, args: argparse.Namespace) -> None:
+    """The model loads, the links and the camera source are well formed, the stats file can be written."""
+    check_model("--model" if args.model else "detector.model_path", cfg.detector.model_path)
+    if cfg.link.mavlink_url:
+        check_mavsdk_url("--mavlink" if args.mavlink else "link.mavlink_url", cfg.link.mavlink_url)
+    if cfg.link.zenoh_connect:
+        check_endpoint("--zenoh-connect" if args.zenoh_connect else "link.zenoh_connect", cfg.link.zenoh_connect)
+    src = cfg.camera.source.removeprefix("opencv:")
+    is_file = cfg.camera.source.startswith("opencv:") and not src.isdigit() and "://" not in src
+    if is_file and not src.startswith("/dev/"):
+        check_file("--camera", src, "'zenoh', or opencv: with a device index, an existing video file or a URL")
+    if args.stats_json:
+        check_out_file("--stats-json", args.stats_json)
+
+
 if __name__ == "__main__":
-    sys.exit(main())
+    sys.exit(guard("python -m companion", main))

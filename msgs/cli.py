@@ -123,10 +123,14 @@ def config_refusal(exc: ConfigError, flags: dict[str, str] | None = None) -> Usa
     if m["msg"].startswith("unknown key"):
         return UsageError(arg, _Raw(m["got"]), "the fields of this config", why="unknown key")
     allowed = re.sub(r"^(Input should be|Value error,) ", "", m["msg"])
+    if loc == "(root)" or len(m["got"]) > 120:  # a whole section as the value: the message says enough
+        return _Plain(f"{src if loc == '(root)' else arg}: {allowed}")
     return UsageError(arg, _Raw(m["got"]), allowed)
 
 
-def flags_given(overrides: dict[str, Any], flags: dict[str, str], set_keys: Iterable[str] = ()) -> dict[str, str]:
+def flags_given(
+    overrides: dict[str, Any], flags: dict[str, str], set_keys: Iterable[str] = ()
+) -> dict[str, str]:
     """The ``flags`` (field -> flag) whose field ``overrides`` sets, plus ``--set KEY`` for each set key."""
     out = {k: f for k, f in flags.items() if overrides.get(k) is not None}
     out.update({k: f"--set {k}" for k in set_keys})

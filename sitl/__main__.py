@@ -8,6 +8,7 @@ import logging
 import signal
 import sys
 import threading
+import time
 
 from msgs.cli import ExitCode, UsageError, closest, config_refusal, flags_given, guard, listing, one_line
 from msgs.config import ConfigError
@@ -22,6 +23,7 @@ from msgs.inputs import (
 )
 from msgs.keys import Keys, instance_ports
 from msgs.lockstep import ClockMode
+from msgs.profiling import name_os_thread
 
 log = logging.getLogger("sitl")
 
@@ -135,6 +137,7 @@ def check_inputs(cfg, args: argparse.Namespace, ports) -> None:
 
 
 def main(argv: list[str] | None = None) -> int:
+    name_os_thread("sitl-loop")
     """Exit status (docs/cli.md): 0 stopped cleanly, 2 input refused (nothing opened), 3 start-up failed."""
     args = parse_args(argv)
     if args.log_level.upper() not in logging.getLevelNamesMapping():
@@ -144,6 +147,8 @@ def main(argv: list[str] | None = None) -> int:
     from sitl.app.config import DEFAULT_CONFIG_PATH, load_sitl_config
     from sitl.app.launch import LaunchError, build
 
+    if args.config is not None:
+        check_file("--config", args.config, "a SITL YAML config")
     over = overrides_from(args)
     try:
         cfg = load_sitl_config(args.config or DEFAULT_CONFIG_PATH, over)
@@ -174,6 +179,7 @@ def main(argv: list[str] | None = None) -> int:
         endpoint.start()
         if proc.camera_on:
             proc._frame(handshake=False)  # the first frame is up before READY
+        proc.startup_cpu_s = time.process_time()
         print("SITL READY", flush=True)
         proc.run(stop)
     finally:

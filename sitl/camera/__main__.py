@@ -221,11 +221,17 @@ def serve_cmd(args) -> int:
 
 
 def main(argv: list[str] | None = None) -> int:
+    """Exit status (docs/cli.md): 0 done, 1 an output could not be written, 2 input refused."""
     logging.basicConfig(level=logging.WARNING, format="%(levelname)s %(name)s: %(message)s")
     args = _parser().parse_args(argv)
+    from sitl.camera.cli_checks import check_args
+
+    check_args(args)  # before rendering, opening a port or writing (UsageError: msgs.cli.guard, status 2)
     cmds = {"snapshot": snapshot, "grid": grid, "publish": publish_cmd, "serve": serve_cmd}
     return cmds[args.cmd](args)
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    from msgs.cli import guard
+
+    sys.exit(guard("python -m sitl.camera", main))

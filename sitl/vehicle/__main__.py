@@ -14,7 +14,9 @@ import json
 import sys
 from pathlib import Path
 
+from msgs.cli import guard, one_line, one_line_argparse
 from msgs.config import ConfigError
+from msgs.inputs import check_file, check_out_dir, check_out_file, check_range
 from sitl.vehicle.config import load_vehicle_config
 
 
@@ -46,8 +48,18 @@ def _parser() -> argparse.ArgumentParser:
 
 
 def _check(args: argparse.Namespace) -> None:
-    if args.vehicles < 1:
-        raise ValueError(f"--vehicles must be >= 1, got {args.vehicles}")
+    """Every argument, before JAX compiles anything or a file is written (UsageError: one line, status 2)."""
+    check_range("--vehicles", args.vehicles, 1, 1_000_000)
+    for sigma in args.sigma:
+        check_range("--sigma", sigma, 0.0, 20.0, "m/s")
+    for w in args.wind_ned:
+        check_range("--wind-ned", w, -40.0, 40.0, "m/s")
+    check_range("--seed", args.seed, 0, 2**31 - 1)
+    if args.vehicle_config is not None:
+        check_file("--vehicle-config", args.vehicle_config, "a vehicle YAML config")
+    check_out_dir("--out", args.out)
+    if args.report is not None:
+        check_out_file("--report", args.report)
     if not 0.5 <= args.start_height_m <= 200.0:
         raise ValueError(f"--start-height-m must be within 0.5-200 m, got {args.start_height_m}")
     limit = load_vehicle_config(args.vehicle_config).limits.descent_speed_max_m_s
@@ -108,14 +120,16 @@ def _dispersion(args: argparse.Namespace) -> int:
 
 
 def main(argv: list[str] | None = None) -> int:
+    """Exit status (docs/cli.md): 0 done, 2 input refused before anything ran or was written."""
+    one_line_argparse()
     args = _parser().parse_args(argv)
     try:
         _check(args)
         return _dispersion(args)
     except (ConfigError, ValueError) as e:
-        print(f"python -m sitl.vehicle {args.cmd}: {e}", file=sys.stderr)
+        print(f"python -m sitl.vehicle {args.cmd}: {one_line(e)}", file=sys.stderr)
         return 2
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    sys.exit(guard("python -m sitl.vehicle", main))

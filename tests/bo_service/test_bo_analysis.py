@@ -54,8 +54,9 @@ def test_status_best_and_plots_of_a_robust_study(tmp_path, capsys):
         assert row["best"]["success_rate"] > row["baseline"]["success_rate"]
 
 
-def test_cli_bad_input_is_a_clear_error(tmp_path, caplog):
+def test_cli_bad_input_is_a_clear_error(tmp_path, capsys):
     assert main(["run", "--study", str(tmp_path / "s"), "--objective", "synthetic", "--kappa", "-3"]) == 2
-    assert "kappa" in caplog.text and not (tmp_path / "s" / "settings.json").exists()
+    assert "--kappa: got -3" in capsys.readouterr().err and not (tmp_path / "s").exists()
+    (tmp_path / "nothing").mkdir()
     assert main(["status", "--study", str(tmp_path / "nothing")]) == 2
-    assert "not a study" in caplog.text
+    assert "not a study" in capsys.readouterr().err

@@ -38,7 +38,7 @@ def test_dispersion_reports_touchdowns_that_spread_with_turbulence(tmp_path):
 
 def test_dispersion_refuses_bad_arguments_naming_them(tmp_path):
     bad_sigma = _cli("--vehicles", "2", "--sigma", "-1", "--out", str(tmp_path), cwd=tmp_path)
-    assert bad_sigma.returncode == 2 and "turbulence_sigma_m_s" in bad_sigma.stderr
+    assert bad_sigma.returncode == 2 and "--sigma: got -1.0" in bad_sigma.stderr
     bad_descent = _cli("--descent-m-s", "9", "--out", str(tmp_path), cwd=tmp_path)
     assert bad_descent.returncode == 2 and "--descent-m-s" in bad_descent.stderr
     bad_list = _cli("--sigma", "a,b", "--out", str(tmp_path), cwd=tmp_path)
