@@ -121,6 +121,9 @@ class MavlinkEndpoint:
             "PARAM_REQUEST_READ": self._on_param_read,
             "PARAM_SET": self._on_param_set,
             "HEARTBEAT": self._on_heartbeat,
+            "MISSION_REQUEST_LIST": self._on_mission_request_list,
+            "MISSION_CLEAR_ALL": self._on_mission_clear_all,
+            "MISSION_COUNT": self._on_mission_count,
         }
 
     # ---- threads -------------------------------------------------------------------------------
@@ -378,3 +381,22 @@ class MavlinkEndpoint:
             self.stats["param_refused"] += 1
             log.warning("PARAM_SET refused: %s", exc)
         self._param_value(link, pid)  # the current value, changed or not, answers the set
+
+    # ---- mission protocol (ground stations ask at connect) -------------------------------------
+    def _on_mission_request_list(self, link: MavLink, msg: mavlink2.MAVLink_message) -> None:
+        """No mission, fence or rally points are stored: each list has zero items, as on a fresh PX4."""
+        hdr = msg.get_header()
+        link.send(link.mav.mission_count_encode(hdr.srcSystem, hdr.srcComponent, 0, msg.mission_type))
+
+    def _on_mission_clear_all(self, link: MavLink, msg: mavlink2.MAVLink_message) -> None:
+        self._mission_ack(link, msg, mavlink2.MAV_MISSION_ACCEPTED)
+
+    def _on_mission_count(self, link: MavLink, msg: mavlink2.MAVLink_message) -> None:
+        """An upload is refused: the SITL flies take-off, hold, land and offboard, not missions."""
+        self.stats["mission_upload_refused"] += 1
+        self._mission_ack(link, msg, mavlink2.MAV_MISSION_UNSUPPORTED)
+
+    @staticmethod
+    def _mission_ack(link: MavLink, msg: mavlink2.MAVLink_message, result: int) -> None:
+        hdr = msg.get_header()
+        link.send(link.mav.mission_ack_encode(hdr.srcSystem, hdr.srcComponent, result, msg.mission_type))

@@ -35,6 +35,7 @@ SENSOR_BITS = (
     | mavlink2.MAV_SYS_STATUS_SENSOR_XY_POSITION_CONTROL
     | mavlink2.MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS
     | mavlink2.MAV_SYS_STATUS_SENSOR_BATTERY
+    | mavlink2.MAV_SYS_STATUS_GEOFENCE  # PX4 reports its geofence component (no breach: healthy)
 )
 PREARM_CHECK_BIT = 0x10000000
 RANGEFINDER_MAX_M = 150.0
