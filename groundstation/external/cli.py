@@ -2,20 +2,24 @@
 ``python -m groundstation.external``): one landing against an external autopilot; report JSON.
 
     python -m groundstation launch --external-autopilot --mavlink udpin:0.0.0.0:14550 \\
-        --start-ned 10 0 -30 --model models/helipad.pt --condition day --out out/external
+        --start-ned 10 0 -30 --model models/helipad.pt --condition day --out out/external [--trials 10]
+
+``--trials N --start-box S`` draws each start as a SITL campaign does (uniform in configs/campaign.yaml's
+start box, its ranges scaled by S for a small vehicle). The report (campaign schema) is rewritten after
+every trial; Ctrl-C or SIGTERM leaves it with every trial flown (exit 130).
 """
 
 from __future__ import annotations
 
 import argparse
-import json
 import logging
 import signal
 import sys
 import threading
 from pathlib import Path
 
-from groundstation.external.config import load_external_config
+from groundstation.campaign.config import load_campaign_config
+from groundstation.external.config import load_external_config, scaled_start_box
 from groundstation.external.gcs import GcsError
 from groundstation.procs import ChildError
 from msgs.config import ConfigError
@@ -41,6 +45,16 @@ def build_parser() -> argparse.ArgumentParser:
     )
     ap.add_argument("--yaw-deg", type=float)
     ap.add_argument("--trials", type=int, help="landings in a row (default 1)")
+    ap.add_argument(
+        "--start-box", type=float, metavar="SCALE",
+        help="draw starts in configs/campaign.yaml's start box scaled by SCALE (0.25: +-10 m, 5-30 m up)",
+    )  # fmt: skip
+    ap.add_argument(
+        "--ready-timeout-s", type=float, help="wait for readiness and retries per trial, s (default 60)"
+    )
+    ap.add_argument(
+        "--max-failures", type=int, help="stop after this many failed trials in a row (default 3)"
+    )
     ap.add_argument(
         "--pad-offset-ned", nargs=3, type=float, metavar=("N", "E", "D"), help="pad in local NED, m"
     )
@@ -70,8 +84,13 @@ def main(argv: list[str] | None = None) -> int:
         "yaw_deg": args.yaw_deg, "pad_offset_ned_m": tup(args.pad_offset_ned), "condition": args.condition,
         "seed": args.seed, "model": args.model, "companion_config": args.companion_config,
         "scoring.rest_height_m": args.rest_height_m, "trials": args.trials,
+        "readiness.timeout_s": args.ready_timeout_s, "max_consecutive_failures": args.max_failures,
     }  # fmt: skip
     try:
+        if args.start_box is not None:
+            if args.start_ned is not None:
+                raise ConfigError("give --start-ned (one start) or --start-box (drawn starts), not both")
+            overrides["starts"] = scaled_start_box(load_campaign_config().start, args.start_box).model_dump()
         cfg = load_external_config(args.config, overrides)
     except ConfigError as exc:
         print(f"external: {exc}", file=sys.stderr)
@@ -82,26 +101,32 @@ def main(argv: list[str] | None = None) -> int:
     from groundstation.external.run import run_external
 
     out = Path(args.out)
+    report = Path(args.report) if args.report else out / "external.json"
     stop = threading.Event()
     signal.signal(signal.SIGTERM, _interrupt)  # stop the children on the way out, as on Ctrl-C
     try:
-        rep = run_external(cfg, out, stop)
+        rep = run_external(cfg, out, stop, report)
     except (ChildError, GcsError, OSError) as exc:
-        print(f"external: {exc}", file=sys.stderr)
+        print(f"external: {exc}; report: {report}", file=sys.stderr)
         return 1
     except KeyboardInterrupt:
         stop.set()
-        print("external: interrupted", file=sys.stderr)
+        print(f"external: interrupted; report of the trials flown: {report}", file=sys.stderr)
         return 130
-    report = Path(args.report) if args.report else out / "external.json"
-    report.parent.mkdir(parents=True, exist_ok=True)
-    report.write_text(json.dumps(rep, indent=2))
-    err = (
-        "-"
-        if rep["final_error_xy_m"] is None
-        else f"{rep['final_error_xy_m']:.2f} m xy, {rep['final_error_z_m']:+.2f} m z"
-    )
-    print(f"{rep['outcome']}: success={rep['success']} error {err}; report: {report}")
-    if len(rep["trials"]) > 1:
-        print(f"{len(rep['trials'])} trials: success rate {rep['success_rate']:.2f}, 95% CI {rep['ci95']}")
-    return 0 if rep["success_rate"] == 1.0 else 3
+    _summary(rep, report)
+    return 0 if rep["trials_done"] and rep["success_rate"] == 1.0 else 3
+
+
+def _summary(rep: dict, report: Path) -> None:
+    for t in rep["trials"]:
+        err = (
+            "-"
+            if t["final_error_xy_m"] is None
+            else f"{t['final_error_xy_m']:.2f} m xy, {t['final_error_z_m']:+.2f} m z"
+        )
+        why = f" ({t['reason']})" if t["reason"] else ""
+        print(f"trial {t['index']}: {t['outcome']} success={t['success']} error {err}{why}")
+    lo, hi = rep["ci95"]
+    print(f"{rep['successes']}/{rep['trials_done']} landed (95% CI {lo:.2f}-{hi:.2f}); report: {report}")
+    if rep["external"]["stop_reason"]:
+        print(f"stopped early: {rep['external']['stop_reason']}")

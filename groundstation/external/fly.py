@@ -5,6 +5,8 @@ PX4's own way from a ground station: arm, NAV_TAKEOFF to a low height, then offb
 there, Hold (AUTO.LOITER), so the companion's 'land' starts from a hovering vehicle. The setpoints are
 velocities from a proportional law with a speed limit (the station closes the position loop on the
 telemetry): gentler on a heavy vehicle than a 30 m position step, and flown alike by every autopilot.
+Before arming it waits until the autopilot is ready and reads the ground it stands on
+(``groundstation/external/ready.py``); a temporarily rejected command is retried within that bound.
 """
 
 from __future__ import annotations
@@ -13,11 +15,20 @@ import logging
 import math
 import threading
 import time
+from collections.abc import Callable
 
 import numpy as np
 
-from groundstation.external.config import PositioningConfig
-from groundstation.external.gcs import LANDED_ON_GROUND, PX4_HOLD, PX4_OFFBOARD, GcsError, GcsLink
+from groundstation.external.config import PositioningConfig, ReadinessConfig
+from groundstation.external.gcs import (
+    LANDED_ON_GROUND,
+    PX4_HOLD,
+    PX4_OFFBOARD,
+    CommandRefused,
+    GcsError,
+    GcsLink,
+)
+from groundstation.external.ready import GroundReference, NotReady, ground_reference, wait_ready, with_retry
 
 log = logging.getLogger(__name__)
 
@@ -35,21 +46,36 @@ def _wait(pred, timeout_s: float, what: str, stop: threading.Event) -> None:
     raise GcsError(f"timed out after {timeout_s:.0f} s waiting for {what}")
 
 
-def take_off(link: GcsLink, cfg: PositioningConfig, stop: threading.Event) -> None:
-    """Arm and climb to ``takeoff_height_m`` above home (skipped when already flying)."""
-    st = link.wait_state(30.0)
+def take_off(
+    link: GcsLink, cfg: PositioningConfig, ready: ReadinessConfig, stop: threading.Event,
+    extra_checks: Callable[[], list[str]] = lambda: [],
+) -> GroundReference | None:  # fmt: skip
+    """Wait until ready, read the ground, arm and climb ``takeoff_height_m`` above it (skipped, and None
+    returned, when already flying)."""
+    deadline = time.monotonic() + ready.timeout_s
+    st = link.wait_state(ready.timeout_s)
     if st.armed and st.landed_state != LANDED_ON_GROUND:
         log.info("already in the air at %s: no take-off", st.pos_ned_m)
-        return
-    link.arm()
-    link.takeoff(st.home_amsl_m + cfg.takeoff_height_m)
-    log.info("take-off to %.1f m above home", cfg.takeoff_height_m)
+        return None
+    ground = ground_reference(link, ready, deadline, stop)
+    try:
+        wait_ready(link, ready, deadline, stop, extra_checks)
+    except NotReady as not_ready:  # try once, as a pilot would: the autopilot's refusal says why in its words
+        try:
+            link.arm()
+        except CommandRefused as exc:
+            raise CommandRefused(exc.command, exc.result, [*exc.texts, str(not_ready)]) from None
+        log.warning("armed although %s", not_ready)
+    with_retry("arm", link.arm, ready, deadline, stop)
+    with_retry("take-off", lambda: link.takeoff(st.home_amsl_m + cfg.takeoff_height_m), ready, deadline, stop)
+    log.info("take-off to %.1f m above the ground (local z %.2f m at rest)", cfg.takeoff_height_m, ground.z_m)
 
     def climbed() -> bool:
         s = link.state()
-        return s is not None and -s.pos_ned_m[2] >= 0.8 * cfg.takeoff_height_m
+        return s is not None and ground.z_m - s.pos_ned_m[2] >= 0.8 * cfg.takeoff_height_m
 
     _wait(climbed, cfg.timeout_s, "the take-off height", stop)
+    return ground
 
 
 class SetpointStream:
@@ -85,14 +111,17 @@ class SetpointStream:
 
 
 def fly_to(
-    link: GcsLink, target_ned_m, yaw_rad: float, cfg: PositioningConfig, stop: threading.Event
-) -> float:
+    link: GcsLink, target_ned_m, yaw_rad: float, cfg: PositioningConfig, ready: ReadinessConfig,
+    stop: threading.Event,
+) -> float:  # fmt: skip
     """Offboard position control to ``target_ned_m``, settle, then Hold; returns the wall time taken."""
     t0 = time.monotonic()
     stream = SetpointStream(link, target_ned_m, yaw_rad, cfg)
     try:
         time.sleep(3 * stream.period)  # setpoints first, then OFFBOARD
-        link.set_mode(PX4_OFFBOARD)
+        with_retry(
+            "offboard", lambda: link.set_mode(PX4_OFFBOARD), ready, time.monotonic() + ready.timeout_s, stop
+        )
         settled_since: list[float] = []
 
         def settled() -> bool:
@@ -108,7 +137,7 @@ def fly_to(
             return time.monotonic() - settled_since[0] >= cfg.settle_s
 
         _wait(settled, cfg.timeout_s, f"the start point {tuple(round(x, 1) for x in target_ned_m)}", stop)
-        link.set_mode(PX4_HOLD)
+        with_retry("hold", lambda: link.set_mode(PX4_HOLD), ready, time.monotonic() + ready.timeout_s, stop)
     finally:
         stream.close()
     log.info("at the start point after %.1f s: Hold", time.monotonic() - t0)

@@ -3,7 +3,11 @@
 One reader thread owns the link: every message from the autopilot is forwarded, byte for byte, to the
 camera server's UDP port (as mavlink-router would: the GCS link carries the pose stream, and only one
 process can own it), and the latest state the mission needs is kept. Commands go back on the same link
-(to the address the autopilot sends from). Simplified: one autopilot, no MAVLink signing.
+(to the address the autopilot sends from). Like QGroundControl, this station sends a 1 Hz heartbeat,
+keeps the autopilot's STATUSTEXT messages (its own words for a refusal), and reads its readiness from
+HEARTBEAT, SYS_STATUS (the pre-arm bit and sensor health), ESTIMATOR_STATUS when streamed, and fresh
+local and global positions (PX4 sends them only while its estimate is valid). Simplified: one autopilot,
+no MAVLink signing.
 """
 
 from __future__ import annotations
@@ -15,6 +19,7 @@ import queue
 import socket
 import threading
 import time
+from collections import deque
 from dataclasses import dataclass
 
 os.environ.setdefault("MAVLINK20", "1")  # before pymavlink is imported: PX4 speaks MAVLink 2
@@ -27,10 +32,52 @@ VEL_NED_MASK = 2503  # velocity + yaw (MAVSDK's VelocityNedYaw type_mask)
 PX4_OFFBOARD = (6, 0)
 PX4_HOLD = (4, 3)
 LANDED_ON_GROUND = 1
+PREARM_CHECK = 0x10000000  # MAV_SYS_STATUS_PREARM_CHECK
+HEALTH_SENSORS = {
+    C.MAV_SYS_STATUS_SENSOR_3D_GYRO: "gyro", C.MAV_SYS_STATUS_SENSOR_3D_ACCEL: "accelerometer",
+    C.MAV_SYS_STATUS_SENSOR_3D_MAG: "magnetometer", C.MAV_SYS_STATUS_SENSOR_ABSOLUTE_PRESSURE: "barometer",
+    C.MAV_SYS_STATUS_SENSOR_GPS: "GPS", C.MAV_SYS_STATUS_AHRS: "AHRS",
+}  # fmt: skip
+EKF_NEEDED = (
+    C.ESTIMATOR_ATTITUDE | C.ESTIMATOR_VELOCITY_HORIZ | C.ESTIMATOR_VELOCITY_VERT | C.ESTIMATOR_POS_HORIZ_REL
+    | C.ESTIMATOR_POS_VERT_ABS
+)  # fmt: skip
+EKF_BAD = C.ESTIMATOR_GPS_GLITCH | C.ESTIMATOR_ACCEL_ERROR
+HEARTBEAT_PERIOD_S = 1.0
 
 
 class GcsError(RuntimeError):
     """The autopilot did not answer or refused a command; the message says which."""
+
+
+def command_name(cmd: int) -> str:
+    e = C.enums["MAV_CMD"].get(cmd)
+    return e.name if e is not None else f"command {cmd}"
+
+
+def result_name(result: int) -> str:
+    e = C.enums["MAV_RESULT"].get(result)
+    return e.name.removeprefix("MAV_RESULT_") if e is not None else str(result)
+
+
+@dataclass(frozen=True)
+class StatusText:
+    wall_s: float  # this station's monotonic clock when it arrived
+    severity: int
+    text: str
+
+
+class CommandRefused(GcsError):
+    """A COMMAND_ACK other than ACCEPTED; ``texts`` are the autopilot's STATUSTEXT around it."""
+
+    def __init__(self, command: int, result: int, texts: list[str]) -> None:
+        why = f" (autopilot: {' | '.join(texts)})" if texts else ""
+        super().__init__(f"{command_name(command)} refused: {result_name(result)}{why}")
+        self.command, self.result, self.texts = command, result, texts
+
+    @property
+    def temporary(self) -> bool:
+        return self.result == C.MAV_RESULT_TEMPORARILY_REJECTED
 
 
 @dataclass(frozen=True)
@@ -56,11 +103,28 @@ class GcsLink:
         self._lock = threading.Lock()
         self._acks: queue.Queue = queue.Queue()
         self._state: dict = {"armed": False, "custom_mode": 0, "landed_state": 0, "home_amsl_m": None}
+        self._seen: dict[str, float] = {}  # message type -> wall time of the latest
+        self._sys_status: tuple[int, int, int] | None = None  # present, enabled, health
+        self._ekf_flags: int | None = None
+        self.statustexts: deque[StatusText] = deque(maxlen=500)
+        self.statustext_window_s = 5.0
         self.target_system = 0
         self.counts = {"received": 0, "forwarded": 0, "bad": 0}
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._run, name="gcs-link", daemon=True)
         self._thread.start()
+        self._hb_thread = threading.Thread(target=self._heartbeats, name="gcs-heartbeat", daemon=True)
+        self._hb_thread.start()
+
+    def _heartbeats(self) -> None:
+        """1 Hz GCS heartbeat (as QGroundControl): PX4 counts a ground station only while it hears one."""
+        while not self._stop.wait(HEARTBEAT_PERIOD_S):
+            try:
+                self.conn.mav.heartbeat_send(
+                    C.MAV_TYPE_GCS, C.MAV_AUTOPILOT_INVALID, 0, 0, C.MAV_STATE_ACTIVE
+                )
+            except OSError as exc:  # no peer yet (udpin before the first datagram)
+                log.debug("heartbeat not sent: %s", exc)
 
     # ---- reader --------------------------------------------------------------------------------
     def _run(self) -> None:
@@ -86,6 +150,19 @@ class GcsLink:
         kind = msg.get_type()
         with self._lock:
             s = self._state
+            if kind != "HEARTBEAT" or (
+                msg.autopilot != C.MAV_AUTOPILOT_INVALID and msg.type != C.MAV_TYPE_GCS
+            ):
+                self._seen[kind] = time.monotonic()
+            if kind == "STATUSTEXT":
+                text = msg.text.rstrip("\t\x00 ") if isinstance(msg.text, str) else str(msg.text)
+                self.statustexts.append(StatusText(time.monotonic(), msg.severity, text))
+                log.info("autopilot says: %s", text)
+            elif kind == "SYS_STATUS":
+                self._sys_status = (msg.onboard_control_sensors_present, msg.onboard_control_sensors_enabled,
+                                    msg.onboard_control_sensors_health)  # fmt: skip
+            elif kind == "ESTIMATOR_STATUS":
+                self._ekf_flags = msg.flags
             if (
                 kind == "HEARTBEAT"
                 and msg.autopilot != C.MAV_AUTOPILOT_INVALID
@@ -121,10 +198,53 @@ class GcsLink:
             time.sleep(0.05)
         raise GcsError(f"no heartbeat, local and global position from the autopilot within {timeout_s:.0f} s")
 
+    def texts_since(self, wall_s: float) -> list[str]:
+        """The autopilot's STATUSTEXT since ``wall_s`` (this station's monotonic clock), oldest first."""
+        with self._lock:
+            return [t.text for t in self.statustexts if t.wall_s >= wall_s]
+
+    def readiness_problems(
+        self, heartbeat_timeout_s: float = 3.0, position_timeout_s: float = 2.0
+    ) -> list[str]:
+        """What keeps the autopilot from being ready to arm, as a ground station reads it; [] when ready."""
+        now = time.monotonic()
+        with self._lock:
+            seen, sys_status, ekf = dict(self._seen), self._sys_status, self._ekf_flags
+            home = self._state["home_amsl_m"]
+            texts = [t.text for t in self.statustexts]
+
+        def stale(kind: str, limit: float) -> bool:
+            return now - seen.get(kind, -math.inf) > limit
+
+        out = []
+        if stale("HEARTBEAT", heartbeat_timeout_s):
+            out.append("no heartbeat from the autopilot")
+        if sys_status is None:
+            out.append("no SYS_STATUS yet")
+        else:
+            present, enabled, health = sys_status
+            if not health & PREARM_CHECK:  # PX4 sets it in health only, ArduPilot in present too
+                out.append("pre-arm checks failing (SYS_STATUS)")
+            bad = [name for bit, name in HEALTH_SENSORS.items() if enabled & bit and not health & bit]
+            if bad:
+                out.append("unhealthy: " + ", ".join(bad))
+        if ekf is not None and (ekf & EKF_NEEDED != EKF_NEEDED or ekf & EKF_BAD):
+            out.append(f"estimator not ready (ESTIMATOR_STATUS flags 0x{ekf:x})")
+        if stale("LOCAL_POSITION_NED", position_timeout_s):
+            out.append("no valid local position")
+        if stale("GLOBAL_POSITION_INT", position_timeout_s) or home is None:
+            out.append("no valid global position")
+        lost = [t for t in texts if "mission computer lost" in t or "Onboard controller regained" in t]
+        if lost and "lost" in lost[-1]:
+            out.append(f"autopilot: {lost[-1]}")
+        return out
+
     # ---- commands ------------------------------------------------------------------------------
     def command(self, cmd: int, *params: float, retries: int = 3, timeout_s: float = 1.0) -> None:
-        """COMMAND_LONG with retries; GcsError unless it is ACCEPTED."""
+        """COMMAND_LONG with retries on silence; CommandRefused (with the autopilot's STATUSTEXT from
+        ``statustext_window_s`` before it) unless ACCEPTED, GcsError when no ACK came."""
         p = list(params) + [0.0] * (7 - len(params))
+        t_sent = time.monotonic()
         for attempt in range(retries):
             while not self._acks.empty():
                 self._acks.get_nowait()
@@ -140,8 +260,9 @@ class GcsLink:
                 if ack.result == C.MAV_RESULT_ACCEPTED:
                     return
                 if ack.result != C.MAV_RESULT_IN_PROGRESS:
-                    raise GcsError(f"command {cmd} refused (MAV_RESULT {ack.result})")
-        raise GcsError(f"command {cmd}: no COMMAND_ACK after {retries} tries")
+                    time.sleep(0.2)  # PX4 says why in a STATUSTEXT around its ACK
+                    raise CommandRefused(cmd, ack.result, self.texts_since(t_sent - self.statustext_window_s))
+        raise GcsError(f"{command_name(cmd)}: no COMMAND_ACK after {retries} tries")
 
     def set_mode(self, main_sub: tuple[int, int]) -> None:
         self.command(C.MAV_CMD_DO_SET_MODE, C.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, *main_sub)
@@ -162,6 +283,7 @@ class GcsLink:
     def close(self) -> None:
         self._stop.set()
         self._thread.join(timeout=2.0)
+        self._hb_thread.join(timeout=2.0)
         if self._fwd is not None:
             self._fwd.close()
         self.conn.close()

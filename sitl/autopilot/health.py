@@ -22,7 +22,7 @@ from sitl.autopilot.params import ParamStore
 
 ARM_DENIED_HEALTH = "Arming denied: Resolve system health failures first"
 MISSION_COMPUTER_LOST = "Connection to mission computer lost"
-MISSION_COMPUTER_REGAINED = "Mission computer connection regained"
+MISSION_COMPUTER_REGAINED = "Onboard controller regained"
 
 
 class PreflightHealth:
@@ -69,7 +69,14 @@ class PreflightHealth:
         self._settle_until_s, self.alt_bias_m, self._last_t_s = -math.inf, 0.0, None
 
     # ---- queries -----------------------------------------------------------------------------
+    def reported_failures(self) -> list[str]:
+        """The failures SYS_STATUS shows (its pre-arm bit). The post-disarm one is found only when an arm
+        request runs the checks (as PX4's arming-time checks are): a GCS that saw "ready" is still refused
+        and must retry."""
+        return ["mission computer link lost"] if self.onboard_lost else []
+
     def failures(self, t_s: float) -> list[str]:
+        """Every failure an arm request meets at sim time ``t_s``."""
         out = []
         if t_s < self._settle_until_s:
             out.append("health checks settling after disarm")

@@ -7,7 +7,7 @@ through a ``Host`` (the process), under its lock, at the sim time the host repor
 
 PX4's preflight behaviours (sitl/autopilot/health.py, off by default) show here: the onboard link's
 heartbeats are watched (wall clock) and its loss announced by STATUSTEXT, a refused command's reason
-goes out as STATUSTEXT, SYS_STATUS clears the pre-arm bit while arming would be refused, and the
+goes out as STATUSTEXT, SYS_STATUS clears the pre-arm bit while the mission computer is lost, and the
 reported altitudes carry the estimator's drift.
 """
 
@@ -182,10 +182,10 @@ class MavlinkEndpoint:
     # ---- telemetry (sim loop) -----------------------------------------------------------------
     def _build(self, name: str, link: MavLink, snap: telemetry.Snapshot) -> mavlink2.MAVLink_message:
         """A telemetry message as the estimator reports it: altitudes with its drift, health with the
-        pre-arm bit cleared while arming would be refused."""
+        pre-arm bit cleared for the failures PX4 reports before an arm request."""
         ap = self.host.autopilot
         if name == "SYS_STATUS":
-            return telemetry.sys_status(link.mav, prearm_ok=not ap.health.failures(snap.t_s))
+            return telemetry.sys_status(link.mav, prearm_ok=not ap.health.reported_failures())
         bias = ap.health.alt_bias_m
         if bias:
             snap = dataclasses.replace(snap, pos_ned_m=snap.pos_ned_m + [0.0, 0.0, bias])
@@ -291,8 +291,8 @@ class MavlinkEndpoint:
 
     def _on_heartbeat(self, link: MavLink, msg: mavlink2.MAVLink_message) -> None:
         """The onboard link's heartbeats tell the autopilot its mission computer is there."""
-        if link.name != "offboard":
-            return
+        if link.name != "offboard" or msg.type != mavlink2.MAV_TYPE_ONBOARD_CONTROLLER:
+            return  # PX4 counts the heartbeats of an onboard controller (MAVSDK as a companion computer)
         with self.host.lock:
             back = self.host.autopilot.health.on_onboard_heartbeat(time.monotonic())
         if back:

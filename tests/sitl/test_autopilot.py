@@ -187,3 +187,12 @@ def test_altitude_estimate_drifts_only_while_airborne():
     assert ap.health.alt_bias_m == flown
     ap.reset_ground(view(200.0))
     assert ap.health.alt_bias_m == 0.0
+
+
+def test_sys_status_shows_the_link_loss_but_not_the_arming_time_failure():
+    ap = Autopilot(ParamStore({"SIM_DISARM_HLTH": 5.0, "COM_OBC_LOSS_T": 1.0}))
+    t = _land_and_auto_disarm(ap)
+    assert ap.health.failures(t + 0.1) and not ap.health.reported_failures()
+    ap.health.on_onboard_heartbeat(0.0)
+    ap.health.check_onboard(2.0)
+    assert ap.health.reported_failures() == ["mission computer link lost"]
