@@ -39,8 +39,9 @@ from msgs import (
     SimControlReply,
     instance_ports,
 )
-from msgs.companion import CompanionOp
+from msgs.companion import CompanionOp, FrameDetections
 from msgs.lockstep import as_f32
+from msgs.profiling import StageClock, name_os_thread
 
 log = logging.getLogger(__name__)
 
@@ -58,6 +59,7 @@ def endpoints(cfg: CompanionConfig) -> tuple[str, str, Keys, int]:
 
 def _limit_torch_threads(n: int) -> None:
     """Vision worker start: torch's intra-op threads (the detector is torch; 1 on a shared computer)."""
+    name_os_thread("comp-vision")
     try:
         import torch
     except ImportError:
@@ -125,6 +127,8 @@ class Runtime:
         self._frames_after = -math.inf
         self.frames_before_command = 0
         self.pose_timeouts = 0  # frames steered on older telemetry after pose_wait_s
+        self.stages = StageClock()  # thread CPU per stage (benchmarks/campaign.py)
+        self.startup_cpu_s: float | None = None  # process CPU when the first 'land' was taken
 
     async def run(self) -> None:
         loop = asyncio.get_running_loop()
@@ -134,6 +138,7 @@ class Runtime:
             self.source.start(loop)
             self.ack_pub = self.session.declare_publisher(self.keys.sim_frame_ack)
             self.status_pub = self.session.declare_publisher(self.keys.companion_status)
+            self.detections_pub = self.session.declare_publisher(self.keys.companion_detections)
             self.queryable = self.session.declare_queryable(
                 self.keys.companion_command, lambda q: self._on_command(q, loop)
             )
@@ -170,6 +175,10 @@ class Runtime:
             summary.update(frames_received=src.stats.received, frames_dropped=src.stats.dropped,
                            frames_before_command=self.frames_before_command,
                            pose_timeouts=self.pose_timeouts)  # fmt: skip
+        stages = {"loop": self.stages.snapshot()}
+        if src is not None and hasattr(src, "stages"):
+            stages["camera"] = src.stages.snapshot()
+        summary.update(stages_cpu=stages, startup_cpu_s=self.startup_cpu_s)
         log.info("companion: stats %s", summary)
         if self.stats_path is not None:
             self.stats_path.write_text(json.dumps(summary, indent=2))
@@ -216,6 +225,8 @@ class Runtime:
             if (why := self.mission.request_land()) is not None:
                 log.info("companion: land refused: %s", why)
                 return why
+            if self.startup_cpu_s is None:
+                self.startup_cpu_s = time.process_time()
             # a new landing starts afresh: no track, and the first frame's dt is nominal
             self.sort.reset()
             self.selector.reset()
@@ -252,11 +263,15 @@ class Runtime:
             perception = await self._perceive(frame)
             if self._before_command(frame):  # a 'land' came while it was being looked at
                 continue
-            view = self.link.telemetry.view(self.cfg.link.camera_above_range_zero_m)
-            decision = self.mission.step(view, perception, self._dt_s(frame, t_start))
+            with self.stages.stage("control"):
+                view = self.link.telemetry.view(self.cfg.link.camera_above_range_zero_m)
+                decision = self.mission.step(view, perception, self._dt_s(frame, t_start))
+            t_send = time.thread_time_ns()
             sent = await self._execute(decision, view)
+            self.stages.add("setpoint", time.thread_time_ns() - t_send)  # MAVSDK's Python side, this thread
             if frame is not None and isinstance(self.source, ZenohCameraSource):
-                self._ack(frame, sent)
+                with self.stages.stage("ack"):
+                    self._ack(frame, sent)
             if frame is not None and log.isEnabledFor(logging.DEBUG):
                 box = None if perception.target is None else perception.target.box_xyxy_px
                 log.debug("frame %d stamp %d att %d q %r pos %r box %r phase %s cmd %r", frame.seq, frame.stamp_us,
@@ -281,6 +296,11 @@ class Runtime:
             return self.cfg.camera.nominal_period_s
         return (frame.stamp_us - last) * 1e-6
 
+    def _detect(self, image_bgr: np.ndarray):
+        """Vision thread: the detector, its thread CPU counted as the ``detect`` stage."""
+        with self.stages.stage("detect"):
+            return self.detector.detect(image_bgr)
+
     async def _perceive(self, frame: DecodedFrame | None) -> Perception:
         if frame is None:
             stale = time.monotonic() - self._last_frame_t >= self.cfg.camera.stale_after_s
@@ -292,9 +312,7 @@ class Runtime:
             log.debug("frame %d: no telemetry at its stamp yet; using the newest", frame.seq)
         t1 = time.monotonic()
         try:
-            dets = await asyncio.get_running_loop().run_in_executor(
-                self.vision, self.detector.detect, frame.image_bgr
-            )
+            dets = await asyncio.get_running_loop().run_in_executor(self.vision, self._detect, frame.image_bgr)
             self.latency.stage_s["pose_wait"].append(t1 - t0)
             self.latency.stage_s["detect"].append(time.monotonic() - t1)
         except Exception:
@@ -305,10 +323,21 @@ class Runtime:
             for d in dets
             if d.confidence >= self.cfg.detector.min_confidence
         ]
-        tracks = self.sort.update(keep)
-        k = frame.intrinsics
-        target = self.selector.select(tracks, (k.cx, k.cy))
+        with self.stages.stage("track"):
+            tracks = self.sort.update(keep)
+            k = frame.intrinsics
+            target = self.selector.select(tracks, (k.cx, k.cy))
+        self._publish_detections(frame, keep, target)
         return Perception(frame=True, camera_stale=False, target=target, intrinsics=k)
+
+    def _publish_detections(self, frame: DecodedFrame, keep: list, target: Track | None) -> None:
+        """What this frame showed the companion, stamped with the frame (recordings draw it on the frame)."""
+        msg = FrameDetections(
+            seq=frame.seq, stamp_us=frame.stamp_us, boxes_px=tuple(tuple(float(x) for x in b) for b, _, _ in keep),
+            confidences=tuple(float(c) for _, c, _ in keep), track_id=None if target is None else target.track_id,
+            track_box_px=None if target is None else tuple(float(x) for x in target.box_xyxy_px),
+        )  # fmt: skip
+        self.detections_pub.put(msg.encode())
 
     async def _execute(self, d: Decision, view: VehicleView) -> tuple[int, tuple[float, float, float]] | None:
         """Perform the decision's actions, then its setpoint; returns (setpoint_seq, velocity) if one went out."""

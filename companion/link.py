@@ -23,6 +23,7 @@ from mavsdk.asyncio.plugins.telemetry import FlightMode, LandedState, TelemetryA
 
 from companion.config import LinkConfig
 from companion.mission import VehicleView
+from msgs.profiling import name_os_thread
 
 log = logging.getLogger(__name__)
 
@@ -82,8 +83,12 @@ class AutopilotLink:
         conf = Configuration.create_with_component_type(ComponentType.COMPANION_COMPUTER)
         conf.system_id = self.cfg.mavsdk_system_id or self.sysid
         conf.component_id = self.cfg.mavsdk_component_id
-        self._mavsdk = Mavsdk(conf)
-        await self._mavsdk.add_any_connection(self.url)
+        name_os_thread("mavsdk")  # MAVSDK's own threads, started now, inherit this name (cost budget)
+        try:
+            self._mavsdk = Mavsdk(conf)
+            await self._mavsdk.add_any_connection(self.url)
+        finally:
+            name_os_thread("comp-loop")
         log.info("link: listening on %s for an autopilot", self.url)
         while (system := await self._mavsdk.first_autopilot(timeout_s=self.cfg.connect_timeout_s)) is None:
             log.warning(

@@ -3,7 +3,7 @@
 trials: 10
 condition: day
 seed: 0
-workers: 1
+workers: auto              # SITL+companion pairs: auto = CPU cores + 1 (a pair's frame chain leaves gaps), or 1-10
 clock: lockstep            # realtime | lockstep (lockstep: faster than real time and bit-reproducible)
 model: models/helipad.pt
 out_dir: out/campaign
@@ -50,8 +50,17 @@ processes:
   lockstep_sitl_overrides:  # lockstep only: merged into the SITL config (a derived YAML under out/configs/)
     clock.ack_timeout_s: 10.0
     clock.physics_steps_per_tick: 5   # autopilot at 40 Hz over the 200 Hz physics: 3x the sim speed
+    # Every frame's own telemetry (position, attitude, range, landed state at t_k) goes out before it at
+    # 10 Hz whatever these say; the periodic pose streams between frames steer nothing in lockstep.
+    mavlink.rates_hz.LOCAL_POSITION_NED: 5.0
+    mavlink.rates_hz.GLOBAL_POSITION_INT: 5.0
+    mavlink.rates_hz.ATTITUDE: 5.0
+    mavlink.rates_hz.ATTITUDE_QUATERNION: 5.0
+  lockstep_camera_overrides:  # lockstep only: merged into the camera config
+    encoding: bgr8           # raw pixels on loopback: no JPEG encode/decode (realtime keeps JPEG)
   lockstep_companion_overrides:  # lockstep waits for the companion: wall-clock camera/pose timeouts only add noise
     camera.stale_after_s: 5.0
     link.pose_wait_s: 2.0
+    link.telemetry_rate_hz: 5.0   # what MAVSDK asks for (SET_MESSAGE_INTERVAL) on the offboard link
   extra_sitl_args: []
   extra_companion_args: []

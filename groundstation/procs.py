@@ -21,6 +21,8 @@ import time
 from collections.abc import Callable, Sequence
 from pathlib import Path
 
+from msgs.profiling import name_os_thread
+
 log = logging.getLogger(__name__)
 
 _PR_SET_PDEATHSIG = 1
@@ -84,6 +86,7 @@ class Child:
         log.info("%s started (pid %d), log %s", name, self.proc.pid, self.log_path)
 
     def _pump(self) -> None:
+        name_os_thread("gs-pump")
         assert self.proc.stdout is not None
         for line in self.proc.stdout:
             with contextlib.suppress(ValueError):  # the log is closed only after this thread ends

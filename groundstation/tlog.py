@@ -21,6 +21,8 @@ from typing import BinaryIO
 os.environ.setdefault("MAVLINK20", "1")
 from pymavlink import mavutil  # noqa: E402
 
+from msgs.profiling import name_os_thread  # noqa: E402
+
 log = logging.getLogger(__name__)
 
 GCS_SYSID = 255
@@ -73,6 +75,7 @@ class GcsLink:
             self._record(buf)
 
     def _run(self) -> None:
+        name_os_thread("gs-tlog")
         next_hb = time.monotonic()
         while not self._stop.is_set():
             try:

@@ -18,6 +18,7 @@ import zenoh
 from companion.camera.frames import DecodedFrame, FrameStats, LatestSlot, decode_payload
 from companion.control.geometry import Intrinsics
 from msgs import CameraFrame, MessageError
+from msgs.profiling import StageClock
 
 log = logging.getLogger(__name__)
 
@@ -31,6 +32,7 @@ class ZenohCameraSource:
         self._max_payload = max_payload_bytes
         self._executor = executor
         self.stats = FrameStats()
+        self.stages = StageClock()
         self._slot: LatestSlot | None = None
         self._sub = None
 
@@ -56,6 +58,11 @@ class ZenohCameraSource:
             return
         self._slot.put((frame, now))
 
+    def _decode(self, frame: CameraFrame):
+        """Worker thread: the payload to BGR, its thread CPU counted as the ``decode`` stage."""
+        with self.stages.stage("decode"):
+            return decode_payload(frame.header, frame.payload)
+
     async def next_frame(self, timeout_s: float) -> DecodedFrame | None:
         """The newest valid frame, decoded off the loop; None when none arrives within ``timeout_s``."""
         loop = asyncio.get_running_loop()
@@ -66,9 +73,7 @@ class ZenohCameraSource:
                 return None
             frame, received = item
             try:
-                image = await loop.run_in_executor(
-                    self._executor, decode_payload, frame.header, frame.payload
-                )
+                image = await loop.run_in_executor(self._executor, self._decode, frame)
             except MessageError as exc:
                 self.stats.count_drop("undecodable")
                 log.warning("camera: dropped a frame: %s", exc)

@@ -17,10 +17,21 @@ import yaml
 
 from groundstation.campaign.config import CampaignConfig, load_campaign_config
 from groundstation.campaign.progress import CampaignProgress, print_summary
-from msgs.cli import config_refusal
+from msgs.cli import UsageError, config_refusal
 from msgs.config import ConfigError
+from msgs.profiling import name_os_thread
 
 log = logging.getLogger(__name__)
+
+
+def workers_arg(text: str) -> int | str:
+    """``--workers``: a whole number or 'auto' (the range is the config's to check)."""
+    if text.strip().lower() == "auto":
+        return "auto"
+    try:
+        return int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a whole number or 'auto', got {text!r}") from None
 
 
 def build_parser(prog: str = "python -m groundstation campaign") -> argparse.ArgumentParser:
@@ -30,11 +41,20 @@ def build_parser(prog: str = "python -m groundstation campaign") -> argparse.Arg
     ap.add_argument("--condition")
     ap.add_argument("--seed", type=int)
     ap.add_argument("--model", help="detector checkpoint for the companion")
-    ap.add_argument("--workers", type=int, help="parallel SITL+companion pairs")
+    ap.add_argument("--workers", type=workers_arg, help="parallel SITL+companion pairs, or 'auto' (default: cores + 1)")
     ap.add_argument("--clock", choices=["realtime", "lockstep"])
     ap.add_argument("--out", dest="out_dir", help="folder for logs, truth CSVs, .tlogs, plots")
     ap.add_argument("--report", help="report JSON (default OUT/report.json)")
     ap.add_argument("--no-progress", action="store_true", help="log lines instead of a live display")
+    ap.add_argument(
+        "--resume", action="store_true",
+        help="continue the campaign whose report is at --report/--out: keep its finished trials, fly the rest "
+        "(refused if it was flown with settings that change results)",
+    )
+    ap.add_argument("--executor", choices=["local", "ray"], default="local",
+                    help="local: worker threads here; ray: one Ray actor per pair (see --address)")  # fmt: skip
+    ap.add_argument("--address", default=None, metavar="HOST:PORT",
+                    help="Ray cluster to join (default: a private local Ray)")  # fmt: skip
     ap.add_argument(
         "--set", action="append", default=[], metavar="KEY=VALUE",
         help="override any config field, dotted, YAML value (e.g. trial.timeout_sim_s=60)",
@@ -57,12 +77,17 @@ def overrides_from_args(args: argparse.Namespace) -> dict[str, Any]:
     return over
 
 
-def run(cfg: CampaignConfig, report_path: Path) -> int:
+def run(
+    cfg: CampaignConfig, report_path: Path, resume: bool = False, executor: str = "local",
+    address: str | None = None,
+) -> int:
     from groundstation.campaign.runner import run_campaign
 
     with CampaignProgress(cfg) as progress:
         try:
-            report = run_campaign(cfg, report_path, on_result=progress.update)
+            report = run_campaign(
+                cfg, report_path, on_result=progress.update, resume=resume, executor=executor, address=address
+            )
         except KeyboardInterrupt:
             progress.close()
             print(f"interrupted: partial report in {report_path}", file=sys.stderr)
@@ -81,6 +106,7 @@ def exit_status(report: dict[str, Any]) -> int:
 
 
 def main(argv: list[str] | None = None) -> int:
+    name_os_thread("gs-main")
     args = build_parser().parse_args(argv)
     logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING, format="%(levelname)s %(name)s: %(message)s")
     from groundstation.validate import CAMPAIGN_FLAGS, campaign_set_keys, check_campaign
@@ -92,4 +118,11 @@ def main(argv: list[str] | None = None) -> int:
         raise config_refusal(exc, CAMPAIGN_FLAGS) from None
     report_path = Path(args.report) if args.report else Path(cfg.out_dir) / "report.json"
     check_campaign(cfg, str(report_path))
-    return run(cfg, report_path)
+    if args.resume:
+        from groundstation.campaign.report import ResumeError, load_resumable
+
+        try:
+            load_resumable(report_path, cfg)
+        except ResumeError as exc:
+            raise UsageError("--resume", str(report_path), "a report flown with these settings", str(exc)) from None
+    return run(cfg, report_path, resume=args.resume, executor=args.executor, address=args.address)

@@ -6,10 +6,11 @@ as dotted keys and names the bad field on error. Positions are local NED relativ
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal
 
-from pydantic import Field, model_validator
+from pydantic import Field, field_validator, model_validator
 
 from msgs import ClockMode
 from msgs.config import FrozenConfig, load_config
@@ -17,6 +18,19 @@ from msgs.config import FrozenConfig, load_config
 REPO_ROOT = Path(__file__).resolve().parents[2]
 DEFAULT_CONFIG_PATH = REPO_ROOT / "configs" / "campaign.yaml"
 
+
+# Pose streams whose periodic rate lockstep campaigns lower: each frame's own copy goes out before it anyway.
+LOCKSTEP_POSE_STREAMS = ("LOCAL_POSITION_NED", "GLOBAL_POSITION_INT", "ATTITUDE", "ATTITUDE_QUATERNION")
+
+MAX_INSTANCES = 10  # instance N uses ports +N and keys vtol/{N+1}; the SITL accepts 0-9
+
+
+def usable_cpus() -> int:
+    """CPU cores this process may run on (its affinity mask, which containers and taskset narrow)."""
+    try:
+        return len(os.sched_getaffinity(0))
+    except (AttributeError, OSError):
+        return os.cpu_count() or 1
 
 class StartConfig(FrozenConfig):
     """Where trials start: uniform in a box above the pad (the paper: +-40 m, 20-120 m up)."""
@@ -101,11 +115,19 @@ class ProcessConfig(FrozenConfig):
         1.0, gt=0.0, le=60.0, description="companion: SIGTERM grace before SIGKILL, s (it is restarted per trial)"
     )
     lockstep_sitl_overrides: dict[str, Any] = Field(
-        default_factory=lambda: {"clock.ack_timeout_s": 10.0, "clock.physics_steps_per_tick": 5},
+        default_factory=lambda: {
+            "clock.ack_timeout_s": 10.0, "clock.physics_steps_per_tick": 5,
+            **{f"mavlink.rates_hz.{m}": 5.0 for m in LOCKSTEP_POSE_STREAMS},
+        },
         description="dotted fields merged into the SITL config for campaigns (a derived YAML under out/)",
     )
+    lockstep_camera_overrides: dict[str, Any] = Field(
+        default_factory=lambda: {"encoding": "bgr8"},
+        description="dotted fields merged into the SITL's camera config for campaigns: raw frames on "
+        "loopback skip the JPEG codec both ways (the JPEG contract stays for realtime and other producers)",
+    )
     lockstep_companion_overrides: dict[str, Any] = Field(
-        default_factory=lambda: {"camera.stale_after_s": 5.0, "link.pose_wait_s": 2.0},
+        default_factory=lambda: {"camera.stale_after_s": 5.0, "link.pose_wait_s": 2.0, "link.telemetry_rate_hz": 5.0},
         description="dotted fields merged into the companion config for campaigns: in lockstep the sim "
         "waits for the companion, so the wall-clock timeouts meant for a real camera only add noise",
     )
@@ -117,7 +139,11 @@ class CampaignConfig(FrozenConfig):
     trials: int = Field(10, ge=1, le=10000, description="number of trials")
     condition: str = Field("day", min_length=1, description="weather/lighting condition name")
     seed: int = Field(0, ge=0, le=2**31 - 1, description="campaign seed: starts and per-trial sim seeds")
-    workers: int = Field(1, ge=1, le=10, description="independent SITL+companion pairs")
+    workers: int | Literal["auto"] = Field(
+        "auto", description="independent SITL+companion pairs, 1-10, or 'auto': one more than the CPU "
+        "cores this process may use (a pair's frame chain leaves gaps that another pair fills), at most "
+        "the trials",
+    )
     clock: ClockMode = Field(ClockMode.LOCKSTEP, description="SITL clock")
     model: str = Field("models/helipad.pt", min_length=1, description="detector checkpoint for the companion")
     out_dir: str = Field("out/campaign", min_length=1, description="logs, plots and report go here")
@@ -129,11 +155,27 @@ class CampaignConfig(FrozenConfig):
     probe: ProbeConfig = ProbeConfig()
     processes: ProcessConfig = ProcessConfig()
 
+    @field_validator("workers")
+    @classmethod
+    def _workers_range(cls, v: int | str) -> int | str:
+        if isinstance(v, int) and not 1 <= v <= MAX_INSTANCES:
+            raise ValueError(f"workers={v}: need 1-{MAX_INSTANCES} or 'auto'")
+        return v
+
     @model_validator(mode="after")
     def _instances_fit(self) -> CampaignConfig:
-        if self.first_instance + self.workers > 10:
-            raise ValueError(f"first_instance={self.first_instance} + workers={self.workers} exceeds 10 instances")
+        if self.first_instance + self.worker_count() > MAX_INSTANCES:
+            raise ValueError(
+                f"first_instance={self.first_instance} + workers={self.worker_count()} exceeds {MAX_INSTANCES} instances"
+            )
         return self
+
+    def worker_count(self) -> int:
+        """The pairs this campaign runs: ``workers``, or for 'auto' cores + 1 (at most the trials and
+        the instances left after ``first_instance``)."""
+        if self.workers != "auto":
+            return min(int(self.workers), self.trials)
+        return max(1, min(usable_cpus() + 1, self.trials, MAX_INSTANCES - self.first_instance))
 
 
 def load_campaign_config(path: str | Path | None = None, overrides: dict[str, Any] | None = None) -> CampaignConfig:

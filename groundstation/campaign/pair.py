@@ -63,6 +63,7 @@ class Pair:
         self.starts = 0
         self.companion_starts = 0
         self.start_failures = 0  # child start-ups that failed and were retried
+        self.startups: list[dict[str, Any]] = []  # one per start: worker, wall seconds until ready
         self.offboard_port = self.zenoh_port = 0
 
     # --- start -----------------------------------------------------------------------------------
@@ -71,10 +72,12 @@ class Pair:
         is not ready."""
         self.stop()
         self.starts += 1
+        wall0 = time.monotonic()
         try:
             self._start_sitl()
             if with_companion:
                 self.start_companion()
+            self.startups.append({"worker": self.worker, "wall_s": time.monotonic() - wall0})
         except OSError as exc:  # a socket of ours that could not bind: a start failure, retried with new ports
             self.stop()
             raise ChildError(f"worker {self.worker}: {type(exc).__name__}: {exc}") from exc
@@ -98,11 +101,12 @@ class Pair:
             "--start-ned", repr(n), repr(e), repr(d), "--yaw-deg", repr(cfg.start.yaw_deg),
         ]
         sitl_cfg = derived_config(
-            pc.sitl_config, REPO_ROOT / "configs" / "sitl.yaml", self._lockstep(pc.lockstep_sitl_overrides),
+            pc.sitl_config, REPO_ROOT / "configs" / "sitl.yaml", self._sitl_overrides(),
             self.out_dir / "configs" / f"worker{self.worker}_sitl.yaml",
         )
         if sitl_cfg:
             argv += ["--config", sitl_cfg]
+        argv += ["--stats-out", str(self._log_path("sitl_stats").with_suffix(".json"))]
         if pc.no_camera:
             argv.append("--no-camera")
         argv += list(pc.extra_sitl_args)
@@ -133,6 +137,7 @@ class Pair:
             sys.executable, "-m", "companion", "--instance", str(self.instance),
             "--mavlink", f"udpin://127.0.0.1:{self.offboard_port}",
             "--zenoh-connect", f"tcp/127.0.0.1:{self.zenoh_port}", "--model", self.model,
+            "--stats-json", str(self._log_path("companion_stats").with_suffix(".json")),
         ]
         comp_cfg = derived_config(
             pc.companion_config, REPO_ROOT / "configs" / "companion.yaml", self._lockstep(pc.lockstep_companion_overrides),
@@ -142,6 +147,22 @@ class Pair:
             argv += ["--config", comp_cfg]
         argv += list(pc.extra_companion_args)
         self.companion = Child(f"companion{self.worker}", argv, self._log_path("companion"))
+
+    def _sitl_overrides(self) -> dict[str, Any]:
+        """The SITL's lockstep overrides, plus a derived camera config when the camera has some."""
+        pc = self.cfg.processes
+        over = dict(self._lockstep(pc.lockstep_sitl_overrides))
+        cam_over = self._lockstep(pc.lockstep_camera_overrides)
+        if cam_over:
+            base_sitl = Path(pc.sitl_config) if pc.sitl_config else REPO_ROOT / "configs" / "sitl.yaml"
+            base_cam = over.get("camera_config") or (read_yaml(base_sitl) if base_sitl.is_file() else {}).get(
+                "camera_config"
+            )
+            over["camera_config"] = derived_config(
+                base_cam, REPO_ROOT / "configs" / "camera.yaml", cam_over,
+                self.out_dir / "configs" / f"worker{self.worker}_camera.yaml",
+            )
+        return over
 
     def _lockstep(self, overrides: dict[str, Any]) -> dict[str, Any]:
         return overrides if self.cfg.clock is ClockMode.LOCKSTEP else {}

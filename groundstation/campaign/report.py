@@ -71,6 +71,7 @@ def build_report(
     probe: dict[str, Any] | None = None,
     plots: dict[str, str] | None = None,
     child_start_retries: int = 0,
+    startups: Sequence[dict[str, Any]] = (),
 ) -> dict[str, Any]:
     rows = sorted(results, key=lambda r: r.index)
     n = len(rows)
@@ -88,7 +89,8 @@ def build_report(
         "clock": cfg.clock.value,
         "model": cfg.model,
         "model_sha256": model_sha256,
-        "workers": cfg.workers,
+        "workers": cfg.worker_count(),
+        "workers_setting": cfg.workers,
         "trials_requested": cfg.trials,
         "trials_done": n,
         "unfinished_trials": [i for i in range(cfg.trials) if i not in done],
@@ -107,9 +109,67 @@ def build_report(
         "wall_time_s": wall_time_s,
         "speedup": (sim_time_s / wall_time_s) if wall_time_s > 0 else 0.0,
         "child_start_retries": child_start_retries,  # start-ups retried before their trial began
+        # each pair start (JAX compile, world build, model load, Zenoh, MAVSDK link): paid once per worker
+        "startups": list(startups),
+        "startup_wall_s": float(sum(s["wall_s"] for s in startups)),
+        "settings_sha256": settings_sha256(cfg),
         "plots": plots or {},
         "trials": [r.row() for r in rows],
     }
+
+
+# Settings that change no trial's result: how many pairs fly them, where files go, how it is shown, how
+# many trials there are (trial i depends only on the seed and i), which instance numbers are used.
+RESULT_NEUTRAL_FIELDS = ("workers", "out_dir", "progress", "trials", "first_instance")
+
+
+def settings_sha256(cfg: CampaignConfig) -> str:
+    """Fingerprint of every setting a trial's result depends on (model bytes are checked apart)."""
+    data = cfg.model_dump(mode="json", exclude=set(RESULT_NEUTRAL_FIELDS) | {"model"})
+    return hashlib.sha256(json.dumps(data, sort_keys=True).encode()).hexdigest()
+
+
+class ResumeError(ValueError):
+    """A report that cannot be resumed with these settings; the message says why."""
+
+
+@dataclass(frozen=True)
+class Resumable:
+    results: dict[int, TrialResult]
+    wall_time_s: float
+    model_sha256: str | None
+
+
+def load_resumable(path: str | Path, cfg: CampaignConfig) -> Resumable | None:
+    """The finished trials of the report at ``path`` to resume with ``cfg`` (None: no report there).
+
+    Refused (ResumeError) when the report is not a campaign report or was flown with settings that
+    change results. Only trials with index < ``cfg.trials`` are kept."""
+    p = Path(path)
+    if not p.is_file():
+        return None
+    try:
+        rep = json.loads(p.read_text())
+    except (OSError, ValueError) as exc:
+        raise ResumeError(f"{p}: not readable as JSON ({exc})") from None
+    if not isinstance(rep, dict) or rep.get("schema") != SCHEMA:
+        raise ResumeError(f"{p}: not a campaign report ({SCHEMA})")
+    if rep.get("settings_sha256") != settings_sha256(cfg):
+        raise ResumeError(
+            f"{p}: flown with other settings (condition {rep.get('condition')!r}, seed {rep.get('seed')}, "
+            f"clock {rep.get('clock')!r} or start/scoring/trial/process fields differ); use a new --out"
+        )
+    fields = set(TrialResult.__dataclass_fields__)
+    results: dict[int, TrialResult] = {}
+    for row in rep.get("trials", []):
+        vals = {k: row.get(k) for k in fields}
+        for k in ("start_ned_m", "final_pos_ned_m"):
+            if vals[k] is not None:
+                vals[k] = tuple(vals[k])
+        res = TrialResult(**vals)
+        if res.index < cfg.trials:
+            results[res.index] = res
+    return Resumable(results, float(rep.get("wall_time_s", 0.0)), rep.get("model_sha256"))
 
 
 def write_report(path: str | Path, report: dict[str, Any]) -> None:

@@ -1,10 +1,12 @@
-"""A campaign: K worker threads, each owning one SITL+companion pair, pulling trials in index order.
+"""A campaign: K workers, each owning one SITL+companion pair, flying trials highest start first.
 
-Results are merged by trial index, so the report does not depend on which worker ran what. After
-every trial the report is rewritten (atomically): a Ctrl-C, SIGTERM or even SIGKILL of the ground
-station leaves a valid partial report. On a crashed, hung or refusing child the trial is recorded
-as failed with its reason and the worker restarts its pair before the next trial. Ctrl-C/SIGTERM
-kill every child at once and write the partial report.
+Executors: local (a thread per worker in this process) or Ray (an actor per worker, anywhere on a
+cluster: ``ray_executor``). Results are merged by trial index, so the report does not depend on which
+worker ran what or in what order. After every trial the report is rewritten (atomically): a Ctrl-C,
+SIGTERM or even SIGKILL of the ground station leaves a valid partial report, and ``resume`` flies only
+the trials it lacks. On a crashed, hung or refusing child the trial is recorded as failed with its
+reason and the worker restarts what failed before the next trial. Ctrl-C/SIGTERM kill every child at
+once and write the partial report.
 """
 
 from __future__ import annotations
@@ -21,18 +23,18 @@ from pathlib import Path
 from typing import Any
 
 from groundstation.campaign.config import CampaignConfig
-from groundstation.campaign.monitor import Outcome
-from groundstation.campaign.pair import Pair
-from groundstation.campaign.report import TrialResult, build_report, file_sha256, write_report
-from groundstation.campaign.starts import TrialStart, trial_starts
-from groundstation.campaign.trial import (
-    RESTART_OUTCOMES,
-    Interrupted,
-    TrialPaths,
-    probe_confidence,
-    run_trial,
+from groundstation.campaign.report import (
+    ResumeError,
+    TrialResult,
+    build_report,
+    file_sha256,
+    load_resumable,
+    write_report,
 )
-from groundstation.procs import ChildError
+from groundstation.campaign.starts import TrialStart, trial_starts
+from groundstation.campaign.trial import Interrupted
+from groundstation.campaign.worker import TrialWorker
+from msgs.profiling import name_os_thread
 
 log = logging.getLogger(__name__)
 
@@ -47,98 +49,41 @@ class CampaignState:
     probe: dict[str, Any] | None = None
     wall0: float = field(default_factory=time.monotonic)
     stop: threading.Event = field(default_factory=threading.Event)
-    pairs: list[Pair] = field(default_factory=list)
+    workers: list[Any] = field(default_factory=list)  # TrialWorker, or the Ray executor's handles
+
+    wall_before_s: float = 0.0  # wall time of the runs this one resumes
 
     def report(self, complete: bool, plots: dict[str, str] | None = None) -> dict[str, Any]:
         return build_report(
-            self.cfg, list(self.results.values()), time.monotonic() - self.wall0, complete,
-            self.model_sha256, self.probe, plots, sum(p.start_failures for p in self.pairs),
+            self.cfg, list(self.results.values()), self.wall_before_s + time.monotonic() - self.wall0, complete,
+            self.model_sha256, self.probe, plots, sum(w.start_failures for w in self.workers),
+            [s for w in self.workers for s in w.startups],
         )
 
 
-def _failed_start(start: TrialStart, worker: int, reason: str, wall_s: float) -> TrialResult:
-    return TrialResult(
-        index=start.index, sim_seed=start.sim_seed, start_ned_m=start.start_ned_m, yaw_deg=start.yaw_deg,
-        outcome=Outcome.CHILD_EXITED.value, success=False, reason=reason, final_pos_ned_m=None,
-        final_error_xy_m=None, final_error_z_m=None, touchdown_speed_m_s=None, max_tilt_deg=None,
-        duration_s=0.0, wall_time_s=wall_s, worker=worker, truth_csv=None, tlog=None,
-    )
-
-
-def _start_pair(pair: Pair, cfg: CampaignConfig) -> None:
-    """Start the pair, retrying ``start_retries`` times: a start-up failure is no trial's failure."""
-    for attempt in range(cfg.processes.start_retries + 1):
-        try:
-            pair.start(with_companion=not cfg.processes.restart_companion_each_trial)
-            return
-        except ChildError as exc:
-            if attempt == cfg.processes.start_retries:
-                raise
-            pair.start_failures += 1
-            log.warning("worker %d: pair start failed (%s); retrying", pair.worker, exc)
-
-
-def _recover(pair: Pair, cfg: CampaignConfig, res: TrialResult) -> bool:
-    """After a failed trial: restart what failed. True when the whole pair must be started again.
-
-    A companion that died while the SITL lives is simply replaced (with a companion per trial the
-    next trial starts a fresh one anyway); a dead SITL, a hang or a refusal restarts the pair.
-    """
-    sitl_alive = pair.sitl is not None and pair.sitl.alive()
-    companion_only = res.outcome == Outcome.CHILD_EXITED.value and sitl_alive
-    log.warning("trial %d failed (%s): %s; restarting %s of worker %d", res.index, res.outcome, res.reason,
-                "the companion" if companion_only else "the pair", pair.worker)
-    if companion_only:
-        pair.stop_companion()
-        if not cfg.processes.restart_companion_each_trial:
-            try:
-                pair.start_companion()
-            except ChildError as exc:
-                log.warning("companion restart failed: %s; restarting the pair", exc)
-                pair.stop()
-                return True
-        return False
-    pair.stop()
-    return True
-
-
 def _worker(
-    st: CampaignState, pair: Pair, todo: queue.Queue[TrialStart], done: queue.Queue[TrialResult | None]
+    st: CampaignState, tw: TrialWorker, todo: queue.Queue[TrialStart], done: queue.Queue[TrialResult | None]
 ) -> None:
     """Run trials until the queue is empty or the campaign stops; worker 0 then runs the probe."""
-    needs_start = True
+    name_os_thread(f"gs-worker{tw.pair.worker}")
     try:
         while not st.stop.is_set():
             try:
                 start = todo.get_nowait()
             except queue.Empty:
                 break
-            wall0 = time.monotonic()
-            if needs_start:
-                try:
-                    _start_pair(pair, st.cfg)
-                except ChildError as exc:
-                    done.put(_failed_start(start, pair.worker, f"pair start failed: {exc}", time.monotonic() - wall0))
-                    continue
-                needs_start = False
-            tdir = st.out_dir / "trials" / f"trial_{start.index:03d}"
-            paths = TrialPaths(truth_csv=tdir / "truth.csv", tlog=tdir / "gcs.tlog")
-            res = run_trial(pair, start, st.cfg, paths, st.stop, st.out_dir)
-            if st.stop.is_set():
+            res = tw.run(start)
+            if res is None:
                 break  # the children were killed under this trial: it is unfinished, not failed
-            if Outcome(res.outcome) in RESTART_OUTCOMES:
-                needs_start = _recover(pair, st.cfg, res)
             done.put(res)
-        if pair.worker == 0 and st.cfg.probe.enabled and not st.stop.is_set():
-            if needs_start:
-                _start_pair(pair, st.cfg)
-            st.probe = probe_confidence(pair, st.cfg, st.stop)
+        if tw.pair.worker == 0 and st.cfg.probe.enabled and not st.stop.is_set():
+            st.probe = tw.probe()
     except Interrupted:
         pass
     except Exception as exc:  # a bug or a failed probe must not hang the campaign: log it and finish
-        log.error("worker %d: %s: %s", pair.worker, type(exc).__name__, exc)
+        log.error("worker %d: %s: %s", tw.pair.worker, type(exc).__name__, exc)
     finally:
-        pair.stop()
+        tw.close()
         done.put(None)
 
 
@@ -182,8 +127,8 @@ def _stop_all(st: CampaignState, threads: list[threading.Thread], done: queue.Qu
     """Ctrl-C/SIGTERM: kill every child at once, let the workers finish, keep what had finished."""
     log.warning("interrupted: stopping every child and writing the partial report")
     st.stop.set()
-    for p in st.pairs:
-        p.kill()
+    for w in st.workers:
+        w.kill()
     for t in threads:
         t.join(10.0)
     while True:
@@ -195,37 +140,47 @@ def _stop_all(st: CampaignState, threads: list[threading.Thread], done: queue.Qu
             st.results[res.index] = res
 
 
+def schedule(starts: list[TrialStart], done: set[int]) -> list[TrialStart]:
+    """The trials still to fly, highest start first: a trial's length grows with its height (descent is
+    speed-limited), so the long ones go first and the pairs finish together instead of one flying the
+    last long trial alone. Results are merged by index, so the order changes no result."""
+    return sorted((s for s in starts if s.index not in done), key=lambda s: (s.start_ned_m[2], s.index))
+
+
 def run_campaign(
-    cfg: CampaignConfig, report_path: Path, on_result: Callable[[TrialResult, CampaignState], None] | None = None
+    cfg: CampaignConfig, report_path: Path, on_result: Callable[[TrialResult, CampaignState], None] | None = None,
+    resume: bool = False, executor: str = "local", address: str | None = None,
 ) -> dict[str, Any]:
     """Run the whole campaign; returns the final report (also written to ``report_path``).
 
-    Raises KeyboardInterrupt (after writing the partial report) when interrupted."""
+    ``executor``: "local" (a thread per pair here) or "ray" (an actor per pair on the Ray cluster at
+    ``address``, or a private local one). ``resume``: keep the finished trials of the report at ``report_path`` (same settings, refused
+    otherwise with ResumeError) and fly only the others. Raises KeyboardInterrupt (after writing the
+    partial report) when interrupted."""
     from groundstation.campaign.plots import plot_campaign
 
     out_dir = Path(cfg.out_dir).resolve()
     out_dir.mkdir(parents=True, exist_ok=True)
+    earlier = load_resumable(report_path, cfg) if resume else None
     model = _pin_model(Path(cfg.model), out_dir)
     st = CampaignState(cfg, out_dir, report_path, file_sha256(model))
+    if earlier is not None:
+        if earlier.model_sha256 != st.model_sha256:
+            raise ResumeError(
+                f"{report_path}: flown with model sha256 {earlier.model_sha256}, {cfg.model} is {st.model_sha256}"
+            )
+        st.results, st.wall_before_s = dict(earlier.results), earlier.wall_time_s
+        log.info("resuming %s: %d of %d trials done", report_path, len(st.results), cfg.trials)
     write_report(report_path, st.report(complete=False))
-    todo: queue.Queue[TrialStart] = queue.Queue()
-    for s in trial_starts(cfg.seed, cfg.trials, cfg.start):
-        todo.put(s)
-    done: queue.Queue[TrialResult | None] = queue.Queue()
-    st.pairs = [Pair(cfg, w, out_dir, model) for w in range(min(cfg.workers, cfg.trials))]
-    threads = [
-        threading.Thread(target=_worker, args=(st, p, todo, done), name=f"worker{p.worker}", daemon=True)
-        for p in st.pairs
-    ]
+    starts = schedule(trial_starts(cfg.seed, cfg.trials, cfg.start), set(st.results))
     old_term = signal.signal(signal.SIGTERM, _raise_interrupt) if _is_main_thread() else None
-    interrupted = False
     try:
-        for t in threads:
-            t.start()
-        _collect(st, done, len(threads), on_result)
-    except KeyboardInterrupt:
-        interrupted = True
-        _stop_all(st, threads, done)
+        if executor == "ray":
+            from groundstation.campaign.ray_executor import fly_ray
+
+            interrupted = fly_ray(st, starts, model, on_result, address)
+        else:
+            interrupted = _fly_local(st, starts, model, on_result)
     finally:
         if old_term is not None:
             signal.signal(signal.SIGTERM, old_term)
@@ -236,6 +191,31 @@ def run_campaign(
     if interrupted:
         raise KeyboardInterrupt
     return report
+
+
+def _fly_local(
+    st: CampaignState, starts: list[TrialStart], model: str,
+    on_result: Callable[[TrialResult, CampaignState], None] | None,
+) -> bool:
+    """The local executor: a thread per worker, each with its own pair; True if interrupted."""
+    todo: queue.Queue[TrialStart] = queue.Queue()
+    for s in starts:
+        todo.put(s)
+    done: queue.Queue[TrialResult | None] = queue.Queue()
+    n_pairs = min(st.cfg.worker_count(), max(len(starts), 1))
+    st.workers = [TrialWorker(st.cfg, w, st.out_dir, model, st.stop) for w in range(n_pairs)]
+    threads = [
+        threading.Thread(target=_worker, args=(st, tw, todo, done), name=f"worker{tw.pair.worker}", daemon=True)
+        for tw in st.workers
+    ]
+    try:
+        for t in threads:
+            t.start()
+        _collect(st, done, len(threads), on_result)
+    except KeyboardInterrupt:
+        _stop_all(st, threads, done)
+        return True
+    return False
 
 
 def _raise_interrupt(signum: int, frame: object) -> None:

@@ -7,10 +7,13 @@ from __future__ import annotations
 
 import logging
 import threading
+import time
 from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
+
+from msgs.profiling import StageClock, name_os_thread
 
 log = logging.getLogger(__name__)
 
@@ -48,6 +51,7 @@ class CameraWorker:
         self.published = 0
         self.dropped = 0
         self.errors = 0
+        self.stages = StageClock()  # this thread's CPU: receiving the renderer's answer, publishing it
         self._thread = threading.Thread(target=self._run, name="camera-worker", daemon=True)
         self._thread.start()
 
@@ -72,6 +76,7 @@ class CameraWorker:
             self.renderer.set_condition(name, seed)
 
     def _run(self) -> None:
+        name_os_thread("sitl-cam-relay")
         while True:
             with self._cond:
                 self._cond.wait_for(lambda: self._job is not None or self._stop)
@@ -88,7 +93,18 @@ class CameraWorker:
                 self._busy = False
                 self._cond.notify_all()
 
+    def renderer_stages(self) -> dict[str, dict[str, float]]:
+        """The renderer child's own stage CPU (empty if it cannot tell: no answer, or gone)."""
+        with self._cond:
+            self._cond.wait_for(lambda: not self._busy, timeout=5.0)
+            get = getattr(self.renderer, "stages", None)
+            try:
+                return get() if get is not None else {}
+            except (OSError, EOFError, ValueError):
+                return {}
+
     def _render(self, job: FrameJob) -> None:
+        t0 = time.thread_time_ns()
         payload, header_json, pad_box = self.renderer.render_encode(
             job.seq,
             job.t_s,
@@ -98,7 +114,10 @@ class CameraWorker:
             job.vel_ned_m_s,
             job.omega_body_rad_s,
         )
+        t1 = time.thread_time_ns()
         self._publish(payload, header_json)
+        self.stages.add("receive", t1 - t0)
+        self.stages.add("publish", time.thread_time_ns() - t1)
         box = None if pad_box is None else tuple(float(x) for x in pad_box)
         self.latest = FrameInfo(job.seq, job.t_s, box)
         self.published += 1

@@ -12,7 +12,11 @@ import contextlib
 import logging
 import multiprocessing as mp
 import os
+import signal
+import time
 from dataclasses import dataclass
+
+from msgs.profiling import StageClock, name_os_thread
 
 log = logging.getLogger(__name__)
 
@@ -29,6 +33,10 @@ RENDER_NICENESS = 5  # on a busy machine the 200 Hz physics, not the renderer, g
 
 
 def _serve(conn, spec: RenderSpec) -> None:
+    # The parent owns this child's lifetime (a "stop", or EOF when the parent is gone): a SIGTERM sent
+    # to the SITL's process group must not end it before the parent has asked for its stage figures.
+    signal.signal(signal.SIGTERM, signal.SIG_IGN)
+    name_os_thread("sitl-render")
     os.environ.setdefault("OMP_NUM_THREADS", "1")
     with contextlib.suppress(OSError):
         os.nice(RENDER_NICENESS)
@@ -44,7 +52,9 @@ def _serve(conn, spec: RenderSpec) -> None:
     except Exception as exc:  # reported to the parent, which turns it into a one-line launch error
         conn.send(("error", f"{type(exc).__name__}: {exc}"))
         return
-    conn.send(("ready", {"rate_hz": cam.rate_hz, "pad_ned_m": [float(x) for x in cam.pad_ned_m]}))
+    stages = StageClock()
+    conn.send(("ready", {"rate_hz": cam.rate_hz, "pad_ned_m": [float(x) for x in cam.pad_ned_m],
+                         "startup_cpu_s": time.process_time()}))  # fmt: skip
     while True:
         try:
             msg = conn.recv()
@@ -59,9 +69,14 @@ def _serve(conn, spec: RenderSpec) -> None:
                 conn.send(("ok", None))
             elif op == "render":
                 _, seq, t_s, scene_t_s, pos, quat, vel, omega = msg
-                frame = cam.render(pos, quat, vel, omega, scene_t_s)
-                payload, header = cam.encode(frame, seq, int(round(t_s * 1e6)))
-                conn.send(("frame", (payload, header.encode(), frame.pad_box_px)))
+                with stages.stage("render"):
+                    frame = cam.render(pos, quat, vel, omega, scene_t_s)
+                with stages.stage("encode"):
+                    payload, header = cam.encode(frame, seq, int(round(t_s * 1e6)))
+                with stages.stage("send"):
+                    conn.send(("frame", (payload, header.encode(), frame.pad_box_px)))
+            elif op == "stats":
+                conn.send(("ok", stages.snapshot()))
         except Exception as exc:  # a bad request must not kill the renderer; the parent logs it
             conn.send(("error", f"{type(exc).__name__}: {exc}"))
 
@@ -95,6 +110,7 @@ class RenderProcess:
             self.close()
             raise ValueError(info)
         self.rate_hz = float(info["rate_hz"])
+        self.startup_cpu_s = float(info.get("startup_cpu_s", 0.0))
         self.pad_ned_m = tuple(info["pad_ned_m"])
         return self
 
@@ -107,6 +123,10 @@ class RenderProcess:
 
     def set_condition(self, name: str, seed: int) -> None:
         self._ask(("condition", name, int(seed)))
+
+    def stages(self) -> dict[str, dict[str, float]]:
+        """The child's CPU per stage (render, encode, send) since it started, and its start-up CPU."""
+        return {**self._ask(("stats",)), "startup": {"cpu_s": self.startup_cpu_s, "calls": 1}}
 
     def render_encode(
         self, seq: int, t_s: float, scene_t_s: float, pos, quat, vel, omega

@@ -20,6 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from msgs.lockstep import ClockMode
+from msgs.profiling import StageClock
 from msgs.sim import SimControlReply, SimControlRequest, SimOp, SimTruth
 from sitl.app.camera_worker import CameraWorker, FrameJob
 from sitl.app.config import SitlConfig
@@ -76,9 +77,11 @@ class SitlProcess:
         self._step_budget = 0
         self._step_query = None
         self.tick_periods_s: deque[float] = deque(maxlen=200_000)
+        self.stages = StageClock()  # CPU of the loop thread per stage (benchmarks/campaign.py)
         self.overruns = 0
         self.state = None
         self.obs = None
+        self.startup_cpu_s: float | None = None  # process CPU when READY (set by __main__)
         self._view = None
         start = cfg.scenario.start_ned_m
         self._spawn(
@@ -179,19 +182,31 @@ class SitlProcess:
 
     # ---- the loop ------------------------------------------------------------------------------
     def _tick(self) -> None:
+        clock = time.thread_time_ns
+        t0 = clock()
         with self.lock:
             target = self.autopilot.step(self._view)
-        self.state, self.obs = self.vehicle.advance_observe(self.state, to_reference(target), self.n_per_tick)
+        ref = to_reference(target)
+        t1 = clock()
+        self.state, self.obs = self.vehicle.advance_observe(self.state, ref, self.n_per_tick)
+        t2 = clock()
         with self.lock:
             self.steps += self.n_per_tick
             self._view = to_view(self.obs, self.t_s)
             snap = to_snapshot(self.obs, self.t_s, self.autopilot)
+        t3 = clock()
         if self.endpoint is not None and not (self.clock is ClockMode.LOCKSTEP and self._frame_due()):
             # at a lockstep frame's step its FRAME_TELEMETRY goes instead and the periodic streams wait a
             # tick, so no attitude stamped t_k can arrive before that frame's range and position
             self.endpoint.tick(snap)
+        t4 = clock()
+        st = self.stages
+        st.add("autopilot", t1 - t0 + t3 - t2)
+        st.add("physics", t2 - t1)
+        st.add("telemetry", t4 - t3)
         if self.steps % self.steps_per_truth == 0:
-            self._publish_truth()
+            with st.stage("truth"):
+                self._publish_truth()
 
     def _frame_due(self) -> bool:
         """A camera frame falls on this step (the frame grid restarts at every reset)."""
@@ -252,13 +267,17 @@ class SitlProcess:
         next_wall = time.perf_counter()
         last_wall, last_stats = next_wall, time.monotonic()
         while not stop.is_set():
-            self._control()
+            with self.stages.stage("sim_control"):
+                self._control()
             if self.paused and self._step_budget <= 0:
                 time.sleep(0.005)
                 next_wall = time.perf_counter()
                 continue
-            if self._frame_due() and self._last_frame_step != self.steps and not self._frame():
-                continue  # a control request let the held frame go: serve it before this step
+            if self._frame_due() and self._last_frame_step != self.steps:
+                with self.stages.stage("frame"):
+                    held = self._frame()
+                if not held:
+                    continue  # a control request let the held frame go: serve it before this step
             self._tick()
             self._after_step_budget()
             if time.monotonic() - last_stats >= self.cfg.stats_log_period_s:
@@ -308,6 +327,7 @@ class SitlProcess:
             else {},
             "endpoint": dict(ep.stats) if ep else {},
             "autopilot": dict(self.autopilot.counters),
+            "startup_cpu_s": self.startup_cpu_s,
             "frames": {
                 "published": self.camera.published if self.camera else 0,
                 "dropped_busy": self.camera.dropped if self.camera else 0,
@@ -316,6 +336,14 @@ class SitlProcess:
                 "lockstep_released_for_control": self.gate.released_for_control,
             },  # fmt: skip
         }
+
+    def stages_cpu(self) -> dict[str, dict[str, dict[str, float]]]:
+        """Thread-CPU seconds per stage: the sim loop, the camera relay thread and the renderer child."""
+        out = {"sim_loop": self.stages.snapshot()}
+        if self.camera is not None:
+            out["camera_relay"] = self.camera.stages.snapshot()
+            out["renderer"] = self.camera.renderer_stages()
+        return out
 
     def log_stats(self) -> None:
         s = self.stats()
@@ -330,7 +358,7 @@ class SitlProcess:
         )
 
     def write_stats(self, path: str | Path) -> None:
-        Path(path).write_text(json.dumps(self.stats(), indent=2))
+        Path(path).write_text(json.dumps({**self.stats(), "stages_cpu": self.stages_cpu()}, indent=2))
 
     def close(self) -> None:
         if self.camera is not None:

@@ -43,6 +43,8 @@ class SensorConfig(FrozenConfig):
     max_blur_px: int = Field(31, ge=1, le=101, description="longest motion-blur kernel, px")
 
 
+ENCODINGS = ("jpeg", "png", "bgr8")  # the camera contract's encodings (msgs/camera.py)
+
 class CameraConfig(FrozenConfig):
     """Pinhole camera looking down the body z axis (image top = nose), mounted under the vehicle."""
 
@@ -52,13 +54,16 @@ class CameraConfig(FrozenConfig):
     rate_hz: float = Field(10.0, gt=0.0, le=120.0, description="frame rate, Hz (sim time)")
     mount_body_m: tuple[float, float, float] = Field((0.0, 0.0, 1.2), description="lens in body FRD, m")
     jpeg_quality: int = Field(88, ge=10, le=100, description="JPEG quality of the published frames")
-    encoding: str = Field("jpeg", description="jpeg or png")
+    encoding: str = Field(
+        "jpeg", description="jpeg, png or bgr8 (raw pixels: no compression artefacts and no codec cost; "
+        "what lockstep campaigns use on loopback, where bandwidth costs nothing)",
+    )
     sensor: SensorConfig = SensorConfig()
 
     @model_validator(mode="after")
     def _check(self) -> CameraConfig:
-        if self.encoding not in ("jpeg", "png"):
-            raise ValueError(f"encoding must be 'jpeg' or 'png', got {self.encoding!r}")
+        if self.encoding not in ENCODINGS:
+            raise ValueError(f"encoding must be one of {', '.join(ENCODINGS)}, got {self.encoding!r}")
         if self.sensor.exposure_min_s > self.sensor.exposure_max_s:
             raise ValueError("sensor.exposure_min_s must not exceed sensor.exposure_max_s")
         return self

@@ -283,9 +283,12 @@ class Camera:
             fx.lens_drops(img, b.drops[int(t_s // wx.drop_period_s) % fx.BANK_SIZE])
 
     def encode(self, frame: RenderedFrame, seq: int, stamp_us: int) -> tuple[bytes, CameraHeader]:
-        """Compress the image (JPEG by default) and build the public header (msgs/camera.py)."""
+        """Compress the image (JPEG by default; ``bgr8`` sends the pixels) and build the public header
+        (msgs/camera.py)."""
         img = frame.image_bgr
-        if self.cfg.encoding == "jpeg":
+        if self.cfg.encoding == "bgr8":
+            ok, buf = True, np.ascontiguousarray(img)
+        elif self.cfg.encoding == "jpeg":
             ok, buf = cv2.imencode(".jpg", img, [cv2.IMWRITE_JPEG_QUALITY, self.cfg.jpeg_quality])
         else:
             ok, buf = cv2.imencode(".png", img, [cv2.IMWRITE_PNG_COMPRESSION, 1])
