@@ -94,7 +94,6 @@ FLAGS = {
 
 def check_inputs(cfg, args: argparse.Namespace) -> None:
     """The model loads, the links and the camera source are well formed, the stats file can be written."""
-    check_model("--model" if args.model else "detector.model_path", cfg.detector.model_path)
     if cfg.link.mavlink_url:
         check_mavsdk_url("--mavlink" if args.mavlink else "link.mavlink_url", cfg.link.mavlink_url)
     if cfg.link.zenoh_connect:
@@ -105,6 +104,7 @@ def check_inputs(cfg, args: argparse.Namespace) -> None:
         check_file("--camera", src, "'zenoh', or opencv: with a device index, an existing video file or a URL")
     if args.stats_json:
         check_out_file("--stats-json", args.stats_json)
+    check_model("--model" if args.model else "detector.model_path", cfg.detector.model_path)
 
 
 if __name__ == "__main__":

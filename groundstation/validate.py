@@ -300,12 +300,12 @@ def precheck_launch(argv: list[str]) -> None:
         if args.report:
             check_out_file("--report", args.report)
         return
+    check_start_ned("--start-ned", args.start_ned)  # what the user gave, before the defaults
+    check_range("--yaw-deg", args.yaw_deg, -360.0, 360.0, "deg")
+    check_seed("--seed", args.seed)
     args.out_dir = args.out_dir or "out/launch"
     args.trials = args.workers = None
     cfg = load_campaign(args, {"probe.enabled": False})
-    check_start_ned("--start-ned", args.start_ned)
-    check_range("--yaw-deg", args.yaw_deg, -360.0, 360.0, "deg")
-    check_seed("--seed", args.seed)
     check_out_file("--report", args.report or Path(cfg.out_dir) / "launch.json")
 
 
