@@ -22,6 +22,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "launch": ("groundstation.launch", "start a SITL and a companion, land once, report"),
     "campaign": ("groundstation.campaign.cli", "run a landing campaign and score it from truth"),
     "demo": ("groundstation.demo", "a short campaign, day and night, with the shipped model"),
+    "view": ("groundstation.recording.view", "watch a flight in Foxglove: --live over WebSocket, or a recording"),
 }
 
 

@@ -45,6 +45,8 @@ def build_parser() -> argparse.ArgumentParser:
     ap.add_argument("--out", dest="out_dir", default="out/launch")
     ap.add_argument("--report", help="report JSON (default OUT/launch.json)")
     ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
+    ap.add_argument("--record", action=argparse.BooleanOptionalAction, default=True,
+                    help="write the landing as a Foxglove MCAP, OUT/recording.mcap (default on)")  # fmt: skip
     ap.add_argument("-v", "--verbose", action="store_true")
     ap.add_argument("--external-autopilot", action="store_true",
                     help="fly an external autopilot over MAVLink instead (see python -m groundstation.external -h)")  # fmt: skip
@@ -61,6 +63,8 @@ def launch(cfg: CampaignConfig, start: TrialStart, report_path: Path, stop: thre
     wall0 = time.monotonic()
     try:
         pair.start(with_companion=not cfg.processes.restart_companion_each_trial)
+        print(f"zenoh: tcp/127.0.0.1:{pair.zenoh_port} (watch: python -m groundstation view --live "
+              f"--zenoh-connect tcp/127.0.0.1:{pair.zenoh_port})", flush=True)  # fmt: skip
         res = run_trial(pair, start, cfg, TrialPaths(out / "truth.csv", out / "gcs.tlog"), stop, out)
     finally:
         pair.stop()
@@ -70,6 +74,7 @@ def launch(cfg: CampaignConfig, start: TrialStart, report_path: Path, stop: thre
         "success": res.success, "final_error_xy_m": res.final_error_xy_m, "final_error_z_m": res.final_error_z_m,
         "duration_s": res.duration_s, "outcome": res.outcome, "reason": res.reason,
         "wall_time_s": rep["wall_time_s"], "trial": res.row(), "plots": rep["plots"],
+        "recording": "recording.mcap" if cfg.record else None,
         "condition": cfg.condition, "clock": cfg.clock.value, "model": cfg.model, "model_sha256": rep["model_sha256"],
     }
     write_report(report_path, report)
@@ -111,6 +116,8 @@ def main(argv: list[str] | None = None) -> int:
           f"{rep['wall_time_s']:.1f} s wall" + (f" ({rep['reason']})" if rep["reason"] else ""))
     for name, rel in rep["plots"].items():
         print(f"plot {name}: {Path(cfg.out_dir) / rel}")
+    if rep["recording"]:
+        print(f"recording: {Path(cfg.out_dir) / rep['recording']}")
     print(f"report: {report_path}")
     if rep["outcome"] in INFRA_OUTCOMES:
         return ExitCode.INFRA

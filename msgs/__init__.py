@@ -5,7 +5,7 @@ one ``encode``/``decode`` pair. Both sides import these; nothing else defines a 
 """
 
 from msgs.camera import CameraFrame, CameraHeader
-from msgs.companion import CompanionCommand, CompanionPhase, CompanionStatus
+from msgs.companion import CompanionCommand, CompanionPhase, CompanionStatus, FrameDetections
 from msgs.errors import MessageError
 from msgs.keys import Keys, instance_ports
 from msgs.lockstep import ClockMode, FrameAck
@@ -19,6 +19,7 @@ __all__ = [
     "CompanionPhase",
     "CompanionStatus",
     "FrameAck",
+    "FrameDetections",
     "Keys",
     "MessageError",
     "SimControlReply",

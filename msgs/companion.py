@@ -1,4 +1,5 @@
-"""Companion contracts: ``companion/command`` (queryable) and ``companion/status`` (10 Hz).
+"""Companion contracts: ``companion/command`` (queryable), ``companion/status`` (10 Hz) and
+``companion/detections`` (one per camera frame looked at).
 
 Command JSON: ``{"op": "land"}`` or ``{"op": "abort"}``; reply ``{"ok": true, "phase": ...}`` or
 ``{"ok": false, "error": "..."}`` (the reply type is msgs.sim.SimControlReply's shape, reused).
@@ -47,7 +48,9 @@ class CompanionCommand:
         try:
             return cls(CompanionOp(raw))
         except ValueError:
-            raise MessageError(f"{what}: unknown op {raw!r}; one of {[m.value for m in CompanionOp]}") from None
+            raise MessageError(
+                f"{what}: unknown op {raw!r}; one of {[m.value for m in CompanionOp]}"
+            ) from None
 
 
 @dataclass(frozen=True)
@@ -93,4 +96,43 @@ class CompanionStatus:
             frames_received=_json.as_int(o.get("frames_received", 0), "frames_received", what, lo=0),
             frames_dropped=_json.as_int(o.get("frames_dropped", 0), "frames_dropped", what, lo=0),
             reason=o.get("reason"),
+        )
+
+
+@dataclass(frozen=True)
+class FrameDetections:
+    """What the companion saw in camera frame ``seq``: the detector's boxes at or above its minimum
+    confidence, and the track it steers on. ``stamp_us`` is the frame's own stamp (the autopilot's clock),
+    so a recording draws the boxes on the frame they came from. Boxes are ``[x0, y0, x1, y1]`` pixels."""
+
+    seq: int
+    stamp_us: int
+    boxes_px: tuple[tuple[float, float, float, float], ...] = ()
+    confidences: tuple[float, ...] = ()
+    track_id: int | None = None
+    track_box_px: tuple[float, float, float, float] | None = None
+
+    def encode(self) -> bytes:
+        return _json.dumps({
+            "seq": self.seq, "stamp_us": self.stamp_us, "boxes_px": [list(b) for b in self.boxes_px],
+            "confidences": list(self.confidences), "track_id": self.track_id,
+            "track_box_px": None if self.track_box_px is None else list(self.track_box_px),
+        })  # fmt: skip
+
+    @classmethod
+    def decode(cls, data: bytes | str) -> FrameDetections:
+        what = "frame detections"
+        o = _json.loads_object(data, what)
+        boxes = o.get("boxes_px") or []
+        confs = o.get("confidences") or []
+        if not isinstance(boxes, list) or not isinstance(confs, list) or len(boxes) != len(confs):
+            raise MessageError(f"{what}: 'boxes_px' and 'confidences' must be lists of equal length")
+        tid = o.get("track_id")
+        return cls(
+            seq=_json.as_int(_json.req(o, "seq", what), "seq", what, lo=0),
+            stamp_us=_json.as_int(_json.req(o, "stamp_us", what), "stamp_us", what, lo=0),
+            boxes_px=tuple(_json.as_vec(b, "boxes_px", what, 4) for b in boxes),  # type: ignore[misc]
+            confidences=tuple(_json.as_float(c, "confidences", what) for c in confs),
+            track_id=None if tid is None else _json.as_int(tid, "track_id", what),
+            track_box_px=_json.opt_vec(o.get("track_box_px"), "track_box_px", what, 4),  # type: ignore[arg-type]
         )

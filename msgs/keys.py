@@ -75,5 +75,10 @@ class Keys:
         return f"{self.prefix}/companion/status"
 
     @property
+    def companion_detections(self) -> str:
+        """Per camera frame: the detector's boxes and the selected track (``msgs.companion.FrameDetections``)."""
+        return f"{self.prefix}/companion/detections"
+
+    @property
     def companion_command(self) -> str:
         return f"{self.prefix}/companion/command"

@@ -46,6 +46,8 @@ def build_parser(prog: str = "python -m groundstation campaign") -> argparse.Arg
     ap.add_argument("--out", dest="out_dir", help="folder for logs, truth CSVs, .tlogs, plots")
     ap.add_argument("--report", help="report JSON (default OUT/report.json)")
     ap.add_argument("--no-progress", action="store_true", help="log lines instead of a live display")
+    ap.add_argument("--record", action="store_true", default=None,
+                    help="write each trial as a Foxglove MCAP: trials/trial_NNN/recording.mcap")  # fmt: skip
     ap.add_argument(
         "--resume", action="store_true",
         help="continue the campaign whose report is at --report/--out: keep its finished trials, fly the rest "
@@ -69,6 +71,8 @@ def overrides_from_args(args: argparse.Namespace) -> dict[str, Any]:
     }
     if args.no_progress:
         over["progress"] = False
+    if getattr(args, "record", None) is not None:
+        over["record"] = args.record
     for item in args.set:
         key, sep, value = item.partition("=")
         if not sep or not key:

@@ -149,6 +149,7 @@ class CampaignConfig(FrozenConfig):
     out_dir: str = Field("out/campaign", min_length=1, description="logs, plots and report go here")
     first_instance: int = Field(0, ge=0, le=9, description="instance number of worker 0 (vtol/{N+1})")
     progress: bool = Field(True, description="show a live progress display")
+    record: bool = Field(False, description="write each trial as a Foxglove MCAP (recording.mcap beside gcs.tlog)")
     start: StartConfig = StartConfig()
     scoring: ScoringConfig = ScoringConfig()
     trial: TrialConfig = TrialConfig()

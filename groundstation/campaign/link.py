@@ -76,6 +76,11 @@ class VehicleLink:
                 self._status_log.append(st)
 
     @property
+    def session(self) -> zenoh.Session:
+        """The peer session (recordings subscribe on it while a trial runs)."""
+        return self._session
+
+    @property
     def status(self) -> CompanionStatus | None:
         with self._lock:
             return self._status

@@ -233,6 +233,7 @@ def run_trial(
     mon = TrialMonitor(cfg.scoring, cfg.trial.timeout_sim_s)
     if pair.gcs is not None:
         pair.gcs.rotate(paths.tlog)
+    recording = _start_recording(pair, paths, cfg)
     try:
         reset_t = prepare(pair, start, cfg.condition, cfg)
         mon.t0_s = reset_t
@@ -245,9 +246,20 @@ def run_trial(
     finally:
         if pair.gcs is not None:
             pair.gcs.rotate(None)
+        if recording is not None:
+            recording.close()
         paths.truth_csv.parent.mkdir(parents=True, exist_ok=True)
         paths.truth_csv.write_text("\n".join([CSV_HEADER, *mon.rows]) + "\n")
     return _result(start, outcome, mon, cfg, paths, pair.worker, time.monotonic() - wall0, rel_to)
+
+
+def _start_recording(pair: Pair, paths: TrialPaths, cfg: CampaignConfig):
+    """With ``record``: the trial as a Foxglove MCAP beside its tlog (``recording.mcap``)."""
+    if not cfg.record or pair.link is None:
+        return None
+    from groundstation.recording import McapRecording  # foxglove only when recording
+
+    return McapRecording(pair.link.session, pair.keys, paths.tlog.with_name("recording.mcap"))
 
 
 def _result(
