@@ -117,7 +117,9 @@ def config_refusal(exc: ConfigError, flags: dict[str, str] | None = None) -> Usa
     if m is None:
         return _Plain(one_line(exc))
     loc, src, flags = m["loc"], m["src"], flags or {}
-    arg = flags.get(loc) or next((f for k, f in flags.items() if k.startswith(loc + ".")), None)
+    arg = flags.get(loc) or next(  # a section's own check (loc "start"), a union member ("workers.int")
+        (f for k, f in flags.items() if k.startswith(loc + ".") or loc.startswith(k + ".")), None
+    )
     if arg is None:
         arg = f"{src}: {loc}" if src.endswith((".yaml", ".yml", ".json")) else loc
     if m["msg"].startswith("unknown key"):
