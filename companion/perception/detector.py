@@ -103,20 +103,8 @@ class Detector:
         return new
 
     def low_light(self, img_bgr: np.ndarray) -> np.ndarray:
-        """Lift a dark frame with a gamma curve that brings its mean brightness (max of B, G, R) to about
-        ``low_light_target``, as a camera's low-light tone curve would; frames at or above
-        ``low_light_below`` pass unchanged. Night frames of the SITL (mean ~0.1) otherwise lie outside
-        everything the day-trained network saw: with it the shipped model finds the pad at night in 27%
-        of frames instead of none (groundstation evaluate --sitl night), by day nothing changes."""
-        below = self.cfg.low_light_below
-        if below <= 0.0:
-            return img_bgr
-        mean = float(img_bgr.max(axis=2).mean()) / 255.0
-        if mean >= below:
-            return img_bgr
-        gamma = math.log(self.cfg.low_light_target) / math.log(max(mean, 1e-3))
-        lut = np.clip(255.0 * (np.arange(256) / 255.0) ** gamma + 0.5, 0, 255).astype(np.uint8)
-        return cv2.LUT(img_bgr, lut)
+        """The low-light tone curve of :func:`low_light_lift` with this detector's settings."""
+        return low_light_lift(img_bgr, self.cfg.low_light_below, self.cfg.low_light_target)
 
     def preprocess(self, image_bgr: np.ndarray) -> torch.Tensor:
         _check_image(image_bgr)
@@ -215,6 +203,23 @@ class EnsembleDetector:
                 out.append(Detection(tuple(float(v) for v in stack.mean(axis=0)), float(conf), std))
         out.sort(key=lambda d: -d.confidence)
         return out[: self.cfg.max_detections]
+
+
+def low_light_lift(img_bgr: np.ndarray, below: float, target: float) -> np.ndarray:
+    """Lift a dark frame with a gamma curve that brings its mean brightness (max of B, G, R) to about
+    ``target``, as a camera's low-light tone curve would; frames at or above ``below`` (or any frame
+    when ``below`` is 0) pass unchanged. Night frames of the SITL (mean ~0.1) otherwise lie outside
+    everything the day-trained network saw: with it the shipped model finds the pad at night in 27%
+    of frames instead of none (groundstation evaluate --sitl night), by day nothing changes. Training's
+    low-light augmentation applies the same curve, so the network learns what it will be shown."""
+    if below <= 0.0:
+        return img_bgr
+    mean = float(img_bgr.max(axis=2).mean()) / 255.0
+    if mean >= below:
+        return img_bgr
+    gamma = math.log(target) / math.log(max(mean, 1e-3))
+    lut = np.clip(255.0 * (np.arange(256) / 255.0) ** gamma + 0.5, 0, 255).astype(np.uint8)
+    return cv2.LUT(img_bgr, lut)
 
 
 def _check_image(image_bgr: np.ndarray) -> None:

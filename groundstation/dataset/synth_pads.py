@@ -49,8 +49,29 @@ def _colour(rng: np.random.Generator, table: np.ndarray, sd: float = 8.0) -> tup
     return tuple(int(v) for v in np.clip(table[rng.integers(len(table))] + rng.normal(0, sd, 3), 0, 255))
 
 
-def draw_pad(category: PadCategory, size_px: float, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
-    """Pad canvas (S,S,3) BGR and alpha (S,S) float in [0,1], unrotated, centred; S ~ 1.5 x size."""
+def _dashed_outline(img: np.ndarray, c: float, r: float, round_pad: bool, thick: int, colour: tuple[int, ...],
+                    dashes_per_side: int) -> None:
+    if round_pad:
+        n = dashes_per_side * 4
+        for k in range(n):
+            a0 = 360.0 * k / n
+            cv2.ellipse(img, (int(round(c)), int(round(c))), (int(r), int(r)), 0, a0, a0 + 180.0 / n, colour, thick, cv2.LINE_AA)
+        return
+    corners = np.array([[c - r, c - r], [c + r, c - r], [c + r, c + r], [c - r, c + r]])
+    for k in range(4):
+        p0, p1 = corners[k], corners[(k + 1) % 4]
+        for t in np.arange(dashes_per_side) / dashes_per_side:
+            a, b = p0 + (p1 - p0) * t, p0 + (p1 - p0) * (t + 0.5 / dashes_per_side)
+            cv2.line(img, tuple(int(v) for v in a), tuple(int(v) for v in b), colour, thick, cv2.LINE_AA)
+
+
+def draw_pad(category: PadCategory, size_px: float, rng: np.random.Generator,
+             variety: bool = False) -> tuple[np.ndarray, np.ndarray]:
+    """Pad canvas (S,S,3) BGR and alpha (S,S) float in [0,1], unrotated, centred; S ~ 1.5 x size.
+
+    ``variety``: markings that fill 55-100 % of the surface (not always ~85 %), round markings often on
+    a square surface, and often a dashed perimeter line (as FAA touchdown areas are marked), so that
+    the box is learnt as the surface, whatever the marking inside it."""
     s = int(np.ceil(size_px * 1.5)) | 1
     c = s / 2.0
     img = np.zeros((s, s, 3), np.uint8)
@@ -58,6 +79,9 @@ def draw_pad(category: PadCategory, size_px: float, rng: np.random.Generator) ->
     surf, paint = _colour(rng, SURFACE_BGR), _colour(rng, PAINT_BGR, 5)
     r = size_px / 2
     round_pad = category in (PadCategory.H_CIRCLE, PadCategory.RING) or (category == PadCategory.CROSS and rng.random() < 0.5)
+    mscale = rng.uniform(0.55, 1.0) if variety else 1.0
+    if variety and round_pad and rng.random() < 0.5:
+        round_pad = False  # a round marking on a square touchdown area
     ci = (int(round(c)), int(round(c)))
     if round_pad:
         cv2.circle(img, ci, int(r), surf, -1, cv2.LINE_AA)
@@ -67,34 +91,35 @@ def draw_pad(category: PadCategory, size_px: float, rng: np.random.Generator) ->
         cv2.fillPoly(img, [corners], surf, cv2.LINE_AA)
         cv2.fillPoly(mask, [corners], 255, cv2.LINE_AA)
     edge = max(2, int(size_px * rng.uniform(0.03, 0.06)))
-    bar = size_px * rng.uniform(0.09, 0.13)
+    bar = size_px * rng.uniform(0.09, 0.13) * mscale
+    rs, ss = r * mscale, size_px * mscale  # the marking's radius and size
     if category == PadCategory.H_CIRCLE:
-        cv2.circle(img, ci, int(r * 0.8), paint, edge, cv2.LINE_AA)
-        cv2.fillPoly(img, [_h_polygon(c, size_px * 0.45, bar)], paint, cv2.LINE_AA)
+        cv2.circle(img, ci, int(rs * 0.8), paint, edge, cv2.LINE_AA)
+        cv2.fillPoly(img, [_h_polygon(c, ss * 0.45, bar)], paint, cv2.LINE_AA)
     elif category == PadCategory.H_SQUARE:
-        inner = np.array([[c - r * 0.85, c - r * 0.85], [c + r * 0.85, c - r * 0.85], [c + r * 0.85, c + r * 0.85],
-                          [c - r * 0.85, c + r * 0.85]], np.int32)
+        inner = np.array([[c - rs * 0.85, c - rs * 0.85], [c + rs * 0.85, c - rs * 0.85], [c + rs * 0.85, c + rs * 0.85],
+                          [c - rs * 0.85, c + rs * 0.85]], np.int32)
         cv2.polylines(img, [inner], True, paint, edge, cv2.LINE_AA)
-        cv2.fillPoly(img, [_h_polygon(c, size_px * 0.55, bar)], paint, cv2.LINE_AA)
+        cv2.fillPoly(img, [_h_polygon(c, ss * 0.55, bar)], paint, cv2.LINE_AA)
     elif category == PadCategory.H_PLAIN:
-        cv2.fillPoly(img, [_h_polygon(c, size_px * 0.6, bar * 1.2)], paint, cv2.LINE_AA)
+        cv2.fillPoly(img, [_h_polygon(c, ss * 0.6, bar * 1.2)], paint, cv2.LINE_AA)
     elif category == PadCategory.CROSS:
-        cv2.circle(img, ci, int(r * 0.7), (235, 238, 240), -1, cv2.LINE_AA)
-        cv2.fillPoly(img, [_cross_polygon(c, size_px * 0.55, size_px * 0.18)], (40, 40, 200), cv2.LINE_AA)
+        cv2.circle(img, ci, int(rs * 0.7), (235, 238, 240), -1, cv2.LINE_AA)
+        cv2.fillPoly(img, [_cross_polygon(c, ss * 0.55, ss * 0.18)], (40, 40, 200), cv2.LINE_AA)
     elif category == PadCategory.NUMBER:
-        cv2.circle(img, ci, int(r * 0.82), paint, edge, cv2.LINE_AA)
+        cv2.circle(img, ci, int(rs * 0.82), paint, edge, cv2.LINE_AA)
         text = str(rng.integers(1, 10))
-        scale = size_px / 45.0
+        scale = ss / 45.0
         (tw, th), _ = cv2.getTextSize(text, cv2.FONT_HERSHEY_SIMPLEX, scale, max(2, int(bar * 0.6)))
         cv2.putText(img, text, (int(c - tw / 2), int(c + th / 2)), cv2.FONT_HERSHEY_SIMPLEX, scale, paint,
                     max(2, int(bar * 0.6)), cv2.LINE_AA)
     elif category == PadCategory.H_TRIANGLE:
-        tri = np.array([[c, c - r * 0.85], [c + r * 0.8, c + r * 0.6], [c - r * 0.8, c + r * 0.6]], np.int32)
+        tri = np.array([[c, c - rs * 0.85], [c + rs * 0.8, c + rs * 0.6], [c - rs * 0.8, c + rs * 0.6]], np.int32)
         cv2.polylines(img, [tri], True, paint, edge, cv2.LINE_AA)
-        cv2.fillPoly(img, [_h_polygon(c + r * 0.1, size_px * 0.32, bar * 0.8)], paint, cv2.LINE_AA)
+        cv2.fillPoly(img, [_h_polygon(c + rs * 0.1, ss * 0.32, bar * 0.8)], paint, cv2.LINE_AA)
     else:  # RING: two concentric rings, no letter
-        cv2.circle(img, ci, int(r * 0.85), paint, edge, cv2.LINE_AA)
-        cv2.circle(img, ci, int(r * 0.45), paint, edge, cv2.LINE_AA)
+        cv2.circle(img, ci, int(rs * 0.85), paint, edge, cv2.LINE_AA)
+        cv2.circle(img, ci, int(rs * 0.45), paint, edge, cv2.LINE_AA)
     if rng.random() < 0.6:  # outer perimeter line, often yellow
         outline = (40, 200, 235) if rng.random() < 0.5 else (230, 230, 230)
         if round_pad:
@@ -102,13 +127,16 @@ def draw_pad(category: PadCategory, size_px: float, rng: np.random.Generator) ->
         else:
             cv2.rectangle(img, (int(c - r) + 1, int(c - r) + 1), (int(c + r) - 1, int(c + r) - 1), outline,
                           max(1, edge // 2), cv2.LINE_AA)
+    if variety and rng.random() < 0.5:  # dashed perimeter line just inside the edge
+        _dashed_outline(img, c, r * 0.94, round_pad, max(1, edge // 2), (235, 238, 240), int(rng.integers(6, 12)))
     return img, mask.astype(np.float32) / 255.0
 
 
 def composite_pad(tile: np.ndarray, category: PadCategory, size_px: float, centre_px: tuple[float, float],
-                  angle_deg: float, rng: np.random.Generator) -> tuple[float, float, float, float] | None:
+                  angle_deg: float, rng: np.random.Generator,
+                  variety: bool = False) -> tuple[float, float, float, float] | None:
     """Blend a rotated pad into ``tile`` in place; returns its box (x0, y0, x1, y1) or None if off-tile."""
-    pad, alpha = draw_pad(category, size_px, rng)
+    pad, alpha = draw_pad(category, size_px, rng, variety)
     s = pad.shape[0]
     m = cv2.getRotationMatrix2D((s / 2.0, s / 2.0), angle_deg, 1.0)
     m[:, 2] += np.asarray(centre_px) - s / 2.0

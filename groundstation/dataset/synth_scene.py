@@ -118,6 +118,28 @@ def draw_background(rng: np.random.Generator) -> np.ndarray:
     return img
 
 
+def draw_background_at(rng: np.random.Generator, zoom: float) -> np.ndarray:
+    """A 640x640 tile whose ground sample distance is ``zoom`` times the native one (~0.15 m/px).
+
+    ``zoom`` > 1 (a higher viewpoint): a mosaic of ceil(zoom)^2 native backgrounds shrunk by ``zoom``
+    and cropped at random; ``zoom`` < 1 (lower): a random ``640 * zoom`` crop of one native background
+    enlarged. The neighbouring backgrounds of a mosaic are independent (rural next to urban), which a
+    real town's districts also are, roughly.
+    """
+    if zoom >= 1.0:
+        n = int(np.ceil(zoom - 1e-9))
+        canvas = np.vstack([np.hstack([draw_background(rng) for _ in range(n)]) for _ in range(n)])
+        side = int(round(TILE_PX * n / zoom))
+        small = cv2.resize(canvas, (side, side), interpolation=cv2.INTER_AREA)
+        x0, y0 = (int(v) for v in rng.integers(0, side - TILE_PX + 1, 2))
+        return np.ascontiguousarray(small[y0 : y0 + TILE_PX, x0 : x0 + TILE_PX])
+    img = draw_background(rng)
+    side = max(int(round(TILE_PX * zoom)), 16)
+    x0, y0 = (int(v) for v in rng.integers(0, TILE_PX - side + 1, 2))
+    crop = img[y0 : y0 + side, x0 : x0 + side]
+    return cv2.resize(crop, (TILE_PX, TILE_PX), interpolation=cv2.INTER_LINEAR)
+
+
 def finish_tile(img: np.ndarray, rng: np.random.Generator) -> np.ndarray:
     """Texture, colour cast, haze and sensor blur/noise, as a satellite mosaic shows them."""
     f = img.astype(np.float32)

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import hashlib
 import logging
+import os
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -77,7 +78,7 @@ def load_split(root: str | Path, split: str, size_px: int, use_cache: bool = Tru
         cache.parent.mkdir(exist_ok=True)
         offs = np.cumsum([0] + [len(b) for b in boxes])
         flat = np.concatenate(boxes).reshape(-1, 4) if boxes else np.zeros((0, 4))
-        tmp = cache.with_name(cache.stem + ".tmp.npz")
+        tmp = cache.with_name(f"{cache.stem}.{os.getpid()}.tmp.npz")  # two jobs may load one split at once
         np.savez(tmp, key=np.array(key), images=images, boxes=flat, box_offsets=offs,
                  names=np.array(data.names), orig_sizes=sizes)
         tmp.replace(cache)

@@ -32,6 +32,7 @@ from groundstation.perception.augment import augment, sample_rng
 from groundstation.perception.data import SplitData
 from groundstation.perception.loss import assign_targets, detection_loss
 from groundstation.perception.metrics import coco_map, precision_recall
+from groundstation.perception.sensor_augment import SensorAugment, apply_sensor
 from msgs.config import FrozenConfig, load_config
 
 log = logging.getLogger(__name__)
@@ -86,10 +87,14 @@ def _lr_at(step: int, total: int, warmup: int, peak: float) -> float:
 
 
 def _batch(data: SplitData, idx: np.ndarray, index_base: np.ndarray, scale: float, brightness: float, seed: int,
-           epoch: int, centres: np.ndarray, strides: np.ndarray) -> tuple[torch.Tensor, ...]:
+           epoch: int, centres: np.ndarray, strides: np.ndarray, sensor: SensorAugment | None = None,
+           dcfg: DetectorConfig | None = None) -> tuple[torch.Tensor, ...]:
     imgs, poss, tgts = [], [], []
     for i in idx:
-        img, boxes = augment(data.images[i], data.boxes[i], scale, brightness, sample_rng(seed, epoch, int(index_base[i])))
+        k = int(index_base[i])
+        img, boxes = augment(data.images[i], data.boxes[i], scale, brightness, sample_rng(seed, epoch, k))
+        if sensor is not None and sensor.active:
+            img = apply_sensor(img, sensor, seed, epoch, k, dcfg.low_light_below, dcfg.low_light_target, boxes)
         pos, tgt = assign_targets(boxes, centres, strides)
         imgs.append(img[..., ::-1])
         poss.append(pos)
@@ -100,8 +105,11 @@ def _batch(data: SplitData, idx: np.ndarray, index_base: np.ndarray, scale: floa
 
 def train(train_data: SplitData, val_data: SplitData, *, scale: float, brightness: float, seed: int,
           tcfg: TrainConfig, dcfg: DetectorConfig, init: str | Path | None = None,
-          index_base: np.ndarray | None = None, progress: bool = True) -> TrainResult:
-    """Train (or fine-tune from ``init``) on cached splits; validates per ``eval_every_epochs``."""
+          index_base: np.ndarray | None = None, progress: bool = True,
+          sensor: SensorAugment | None = None) -> TrainResult:
+    """Train (or fine-tune from ``init``) on cached splits; validates per ``eval_every_epochs``.
+
+    ``sensor``: the sensor-effect augmentation strengths (None or all 0: none, the base recipe)."""
     if len(train_data) == 0:
         raise ValueError("train: the training split is empty")
     torch.use_deterministic_algorithms(True)
@@ -130,7 +138,8 @@ def train(train_data: SplitData, val_data: SplitData, *, scale: float, brightnes
         bar = tqdm(range(steps_per_epoch), desc=f"epoch {epoch + 1}/{tcfg.epochs}", disable=not progress, leave=False)
         for b in bar:
             idx = order[b * tcfg.batch_size : (b + 1) * tcfg.batch_size]
-            x, pos, tgt = _batch(train_data, idx, index_base, scale, brightness, seed, epoch, centres, strides)
+            x, pos, tgt = _batch(train_data, idx, index_base, scale, brightness, seed, epoch, centres, strides,
+                                 sensor, dcfg)
             for g in opt.param_groups:
                 g["lr"] = _lr_at(step, total, warmup, peak)
             loss, parts = detection_loss(flatten_outputs(model(x)), pos, tgt, centres_t, strides_t)

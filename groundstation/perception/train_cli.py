@@ -7,6 +7,7 @@ import logging
 
 from companion.perception import load_detector_config
 from groundstation.perception.jobs import METRIC_KEYS, run_training, write_report
+from groundstation.perception.sensor_augment import EFFECTS, SensorAugment
 from groundstation.perception.train import DEFAULT_TRAIN_CONFIG, load_train_config
 
 
@@ -24,6 +25,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--config", default=str(DEFAULT_TRAIN_CONFIG), help="training config YAML")
     p.add_argument("--detector-config", default=None, help="detector config YAML for a new model")
     p.add_argument("--input-size", type=int, default=None, help="override the network input size, px")
+    for name in EFFECTS:
+        p.add_argument(f"--{name.replace('_', '-')}", type=float, default=0.0,
+                       help=f"sensor augmentation strength in [0, 1] ({name}; 0 = off, see sensor_augment)")
     p.add_argument("--no-progress", action="store_true", help="no progress bars")
     return p
 
@@ -35,7 +39,8 @@ def main(argv: list[str]) -> int:
     dkw = {"path": args.detector_config} if args.detector_config else {}
     dcfg = load_detector_config(**dkw, overrides={"input_size_px": args.input_size})
     report = run_training(args.data, args.out, scale=args.scale, brightness=args.brightness, seed=args.seed,
-                          tcfg=tcfg, dcfg=dcfg, init=args.init, progress=not args.no_progress)
+                          tcfg=tcfg, dcfg=dcfg, init=args.init, progress=not args.no_progress,
+                          sensor=SensorAugment(**{n: getattr(args, n) for n in EFFECTS}))
     write_report(report, args.report)
     print(" ".join(f"{k}={report[k]:.4f}" for k in METRIC_KEYS) + f" weights_sha256={report['weights_sha256']}")
     return 0

@@ -100,6 +100,26 @@ def test_synthetic_tiles_are_seeded_and_boxes_fit_the_pads():
     assert min(sides) >= 50 and max(sides) <= 270  # 55-190 px pads, rotated squares up to x1.41
 
 
+def test_approach_view_spans_the_pad_sizes_of_20_to_120_m_and_keeps_satellite_tiles():
+    from groundstation.dataset.synth import APPROACH_HEIGHT_M, View
+
+    sat = generate_tile(1, 3)
+    assert np.array_equal(generate_tile(1, 3, View.SATELLITE)[0], sat[0])
+    app = generate_tile(1, 3, "approach")
+    assert np.array_equal(app[0], generate_tile(1, 3, "approach")[0])
+    assert not np.array_equal(app[0], sat[0])
+    sides = []
+    for i in range(40):
+        img, boxes, _ = generate_tile(2, i, View.APPROACH)
+        assert img.shape == (640, 640, 3)
+        for b in boxes:
+            assert 0 <= b[0] < b[2] <= 640 and 0 <= b[1] < b[3] <= 640
+            sides.append(min(b[2] - b[0], b[3] - b[1]))
+    # a 20 m pad seen from 120 m through a 90-degree lens is 640 * 20 / 240 = 53 px; from 20 m, 320 px
+    assert APPROACH_HEIGHT_M[0] <= 20.0 and APPROACH_HEIGHT_M[1] >= 120.0
+    assert min(sides) < 53 and max(sides) > 200
+
+
 def test_generate_dataset_writes_a_yolo_folder(tmp_path):
     summary = generate_dataset(tmp_path / "ds", 12, seed=2, progress=False)
     assert summary["n_train"] == 10 and summary["n_val"] == 2

@@ -65,9 +65,10 @@ def tiny_data(tmp_path_factory):
     return load_split(root, "train", 96), load_split(root, "val", 96)
 
 
-def _short(tiny_data, seed, scale=0.5):
+def _short(tiny_data, seed, scale=0.5, sensor=None):
     tcfg = TrainConfig(epochs=2, batch_size=4, eval_every_epochs=2)
-    res = train(*tiny_data, scale=scale, brightness=0.4, seed=seed, tcfg=tcfg, dcfg=TINY, progress=False)
+    res = train(*tiny_data, scale=scale, brightness=0.4, seed=seed, tcfg=tcfg, dcfg=TINY, progress=False,
+                sensor=sensor)
     from companion.perception import weights_sha256
 
     return weights_sha256(res.model.state_dict())
@@ -78,6 +79,14 @@ def test_same_inputs_give_bit_identical_weights_and_other_seeds_do_not(tiny_data
     assert a == _short(tiny_data, seed=1)
     assert a != _short(tiny_data, seed=2)
     assert a != _short(tiny_data, seed=1, scale=0.2)
+
+
+def test_sensor_augmentation_at_its_defaults_leaves_training_bit_identical(tiny_data):
+    from groundstation.perception.sensor_augment import SensorAugment
+
+    a = _short(tiny_data, seed=1)
+    assert a == _short(tiny_data, seed=1, sensor=SensorAugment())
+    assert a != _short(tiny_data, seed=1, sensor=SensorAugment(low_light=0.8))
 
 
 def test_short_training_learns_and_writes_report_curves_and_checkpoint(tmp_path):

@@ -1,0 +1,76 @@
+"""Sensor-effect augmentations: off by default and then no change at all, seeded, each doing what it says."""
+
+import numpy as np
+import pytest
+
+from companion.perception.detector import low_light_lift
+from groundstation.dataset.synth import generate_tile
+from groundstation.perception.sensor_augment import EFFECTS, SensorAugment, apply_sensor
+
+LIFT = (0.25, 0.45)
+
+
+@pytest.fixture(scope="module")
+def tile():
+    import cv2
+
+    img, boxes, _ = generate_tile(0, 1)
+    return cv2.resize(img, (192, 192), interpolation=cv2.INTER_AREA), boxes * 0.3
+
+
+def _first_applied(img, aug, boxes, index=0):
+    """The augmented image of the first epoch in which the effect is drawn (each is drawn half the time)."""
+    for epoch in range(20):
+        out = apply_sensor(img, aug, 3, epoch, index, *LIFT, boxes)
+        if not np.array_equal(out, img):
+            return out
+    raise AssertionError("the effect was never applied in 20 epochs")
+
+
+def test_default_strengths_change_nothing(tile):
+    img, boxes = tile
+    aug = SensorAugment()
+    assert not aug.active
+    for epoch in range(5):
+        assert np.array_equal(apply_sensor(img, aug, 0, epoch, 0, *LIFT, boxes), img)
+
+
+def test_strengths_outside_0_1_are_refused():
+    with pytest.raises(ValueError, match="rain"):
+        SensorAugment(rain=1.5)
+
+
+def test_effects_are_seeded_per_sample_and_independent_of_each_other(tile):
+    img, boxes = tile
+    a = apply_sensor(img, SensorAugment(noise=0.5, blur=0.5), 1, 2, 3, *LIFT, boxes)
+    assert np.array_equal(a, apply_sensor(img, SensorAugment(noise=0.5, blur=0.5), 1, 2, 3, *LIFT, boxes))
+    outs = [apply_sensor(img, SensorAugment(noise=0.5), 1, e, 3, *LIFT, boxes) for e in range(8)]
+    assert any(not np.array_equal(outs[0], o) for o in outs[1:])
+
+
+def test_each_effect_changes_the_image_and_keeps_uint8(tile):
+    img, boxes = tile
+    for name in EFFECTS:
+        out = _first_applied(img, SensorAugment(**{name: 1.0}), boxes)
+        assert out.shape == img.shape and out.dtype == np.uint8, name
+
+
+def test_haze_lowers_contrast_and_blur_removes_detail(tile):
+    img, boxes = tile
+    hazy = _first_applied(img, SensorAugment(haze=1.0), boxes)
+    assert hazy.astype(float).std() < img.astype(float).std()
+    soft = _first_applied(img, SensorAugment(blur=1.0), boxes)
+    grad = lambda a: np.abs(np.diff(a.astype(float), axis=1)).mean()  # noqa: E731
+    assert grad(soft) < grad(img)
+
+
+def test_low_light_ends_with_the_detectors_tone_curve(tile):
+    img, boxes = tile
+    outs = [apply_sensor(img, SensorAugment(low_light=1.0), 0, e, 0, *LIFT, boxes) for e in range(20)]
+    night = [o for o in outs if not np.array_equal(o, img)]
+    assert night
+    means = [o.max(axis=2).mean() / 255 for o in night]
+    # a dark frame is lifted by the tone curve to about its target: nothing stays darker than its threshold
+    assert min(means) >= LIFT[0] - 0.03
+    assert any(abs(m - LIFT[1]) < 0.1 for m in means)
+    assert all(np.array_equal(low_light_lift(o, *LIFT), o) for o in night)
