@@ -120,7 +120,7 @@ def build_report(
 
 # Settings that change no trial's result: how many pairs fly them, where files go, how it is shown, how
 # many trials there are (trial i depends only on the seed and i), which instance numbers are used.
-RESULT_NEUTRAL_FIELDS = ("workers", "out_dir", "progress", "trials", "first_instance")
+RESULT_NEUTRAL_FIELDS = ("workers", "out_dir", "progress", "trials", "first_instance", "record")
 
 
 def settings_sha256(cfg: CampaignConfig) -> str:
