@@ -146,14 +146,26 @@ def check_campaign(cfg: Any, report: str | None = None) -> None:
 
 
 def _check_child_overrides(cfg: Any) -> None:
-    from companion.config import CompanionConfig
-    from sitl.app.config import SitlConfig
+    """The fields merged into the children's configs name real fields with valid values (the children's
+    own loaders run here, so a bad one is refused now rather than failing every trial's start)."""
+    from companion.config import DEFAULT_CONFIG_PATH as COMPANION_DEFAULT
+    from companion.config import CompanionConfig, load_companion_config
+    from sitl.app.config import DEFAULT_CONFIG_PATH as SITL_DEFAULT
+    from sitl.app.config import SitlConfig, load_sitl_config
 
     p = cfg.processes
-    check_override_keys(SitlConfig, p.lockstep_sitl_overrides, "--set processes.lockstep_sitl_overrides")
-    check_override_keys(
-        CompanionConfig, p.lockstep_companion_overrides, "--set processes.lockstep_companion_overrides"
-    )
+    children = (
+        ("sitl", SitlConfig, load_sitl_config, p.sitl_config or SITL_DEFAULT, p.lockstep_sitl_overrides),
+        ("companion", CompanionConfig, load_companion_config, p.companion_config or COMPANION_DEFAULT,
+         p.lockstep_companion_overrides),
+    )  # fmt: skip
+    for name, model, load, path, over in children:
+        arg = f"--set processes.lockstep_{name}_overrides"
+        check_override_keys(model, over, arg)
+        try:
+            load(path, dict(over))
+        except ConfigError as exc:
+            raise config_refusal(exc, {k: f"{arg} {k}" for k in over}) from None
 
 
 CAMPAIGN_FLAGS = {
@@ -189,10 +201,6 @@ def load_campaign(args: Any, extra: dict[str, Any] | None = None, report: str | 
 # -- perception and datasets -------------------------------------------------------------------------
 
 
-def check_fraction(arg: str, v: float, lo: float = 0.0, hi: float = 1.0) -> None:
-    check_range(arg, v, lo, hi)
-
-
 def check_dataset_cmd(args: Any) -> None:
     if args.kind == "synth":
         check_range("--n", args.n, 1, 1_000_000)
@@ -200,7 +208,8 @@ def check_dataset_cmd(args: Any) -> None:
         check_csv("--csv", args.csv, HELIPADCAT_COLUMNS)
         check_dir("--images", args.images, "a folder of Helipad_NNNNN.png images")
     check_seed("--seed", args.seed)
-    check_range("--val-fraction", args.val_fraction, 0.0, 0.9)
+    if not 0.0 < args.val_fraction < 1.0:  # yolo.split_indices
+        raise UsageError("--val-fraction", args.val_fraction, "a fraction strictly between 0 and 1")
     check_out_dir("--out", args.out)
     if args.report:
         check_out_file("--report", args.report)

@@ -127,13 +127,13 @@ def check_inputs(cfg, args: argparse.Namespace, ports) -> None:
             check_file(flag, path)
     if s.start_ned_m is not None:
         check_start_ned("--start-ned", s.start_ned_m, load_world_config(cfg.world_config).extent_m)
-    check_port("--zenoh-port", cfg.zenoh.port or ports.zenoh_port, cfg.zenoh.listen_host)
+    if args.stats_out:
+        check_out_file("--stats-out", args.stats_out)
+    check_port("--zenoh-port", cfg.zenoh.port or ports.zenoh_port, cfg.zenoh.listen_host)  # last: the machine's state
     for flag, port in (("mavlink.local_offboard_port", cfg.mavlink.local_offboard_port),
                        ("mavlink.local_gcs_port", cfg.mavlink.local_gcs_port)):  # fmt: skip
         if port:
             check_port(flag, port, cfg.mavlink.bind_host, "udp")
-    if args.stats_out:
-        check_out_file("--stats-out", args.stats_out)
 
 
 def main(argv: list[str] | None = None) -> int:

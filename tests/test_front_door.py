@@ -62,7 +62,8 @@ def C(id, entry, argv, *names, sub=False, issue=False):  # noqa: N802 - a table 
     )
 
 
-# {S}: the sandbox; {MODEL}: the shipped model; {PORT}: a TCP port held by this test.
+# {S}: the sandbox; {MODEL}: the shipped model; {PORT}: a TCP port held by this test; {FREE}: a free one
+# (so that a case about another argument does not hinge on who holds the default ports right now).
 CASES = [
     # -- the issue's own cases (subprocess, timed) ----------------------------------------------------
     C("campaign-unknown-condition", "groundstation", "campaign --model {MODEL} --trials 1 --condition monsoon --out {S}/out",
@@ -106,6 +107,9 @@ CASES = [
     C("campaign-set-lockstep-child-key", "groundstation",
       ["campaign", "--model", "{MODEL}", "--set", "processes.lockstep_sitl_overrides={clock.ack_timout_s: 5}", "--out", "{S}/out"],
       "lockstep_sitl_overrides", "clock.ack_timeout_s"),
+    C("campaign-set-lockstep-child-value", "groundstation",
+      ["campaign", "--model", "{MODEL}", "--set", "processes.lockstep_companion_overrides={camera.stale_after_s: x}",
+       "--out", "{S}/out"], "lockstep_companion_overrides camera.stale_after_s", "'x'"),
     C("campaign-out-is-a-file", "groundstation", "campaign --model {MODEL} --out {S}/afile", "--out", "not a folder"),
     C("campaign-config-missing", "groundstation", "campaign --model {MODEL} --config {S}/nope.yaml --out {S}/out", "--config"),
     C("campaign-report-is-a-folder", "groundstation", "campaign --model {MODEL} --out {S}/out --report {S}/empty", "--report"),
@@ -120,6 +124,8 @@ CASES = [
     C("dataset-synth-n-zero", "groundstation", "dataset synth --n 0 --out {S}/out", "--n", "got 0"),
     C("dataset-val-fraction", "groundstation", "dataset synth --n 4 --val-fraction 1.5 --out {S}/out",
       "--val-fraction"),
+    C("dataset-val-fraction-zero", "groundstation", "dataset synth --n 4 --val-fraction 0 --out {S}/out",
+      "--val-fraction", "strictly"),
     C("dataset-csv-wrong-columns", "groundstation",
       "dataset helipadcat --csv {S}/bad.csv --images {S}/images --out {S}/out", "--csv", "minX"),
     C("dataset-images-missing", "groundstation",
@@ -153,8 +159,8 @@ CASES = [
     C("sitl-set-param-range", "sitl", "--set MPC_XY_P=1000", "--set MPC_XY_P", "0 to 2"),
     C("sitl-set-param-not-number", "sitl", "--set MPC_XY_P=fast", "--set MPC_XY_P", "a number"),
     C("sitl-instance", "sitl", "--instance 12", "--instance"),
-    C("sitl-signing-key-missing", "sitl", "--signing-key {S}/nope.key", "--signing-key"),
-    C("sitl-stats-out-folder", "sitl", "--stats-out {S}/empty", "--stats-out"),
+    C("sitl-signing-key-missing", "sitl", "--signing-key {S}/nope.key --zenoh-port {FREE}", "--signing-key"),
+    C("sitl-stats-out-folder", "sitl", "--stats-out {S}/empty --zenoh-port {FREE}", "--stats-out"),
     # -- companion -----------------------------------------------------------------------------------
     C("companion-corrupt-model", "companion", "--model {S}/junk.pt", "--model", sub=True),
     C("companion-mavlink-url", "companion", "--mavlink udp:/x", "--mavlink", "udpin://"),
@@ -183,7 +189,7 @@ CASES = [
     C("camera-publish-taken-port", "sitl.camera", "publish --zenoh-listen tcp/127.0.0.1:{PORT}",
       "--zenoh-listen", "already in use"),
     C("camera-serve-taken-port", "sitl.camera", "serve --zenoh-port {PORT}", "--zenoh-port", "already in use"),
-    C("camera-serve-pose-url", "sitl.camera", "serve --pose-from foo", "--pose-from"),
+    C("camera-serve-pose-url", "sitl.camera", "serve --pose-from foo --zenoh-port {FREE}", "--pose-from"),
     C("vehicle-zero-vehicles", "sitl.vehicle", "dispersion --vehicles 0 --out {S}/out", "--vehicles"),
     C("vehicle-negative-sigma", "sitl.vehicle", "dispersion --sigma -1 --out {S}/out", "--sigma"),
 ]  # fmt: skip
@@ -227,7 +233,10 @@ def sandbox(tmp_path_factory):
     held = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
     held.bind(("127.0.0.1", 0))
     held.listen()
-    yield {"S": s, "site": site, "port": held.getsockname()[1]}
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as probe:
+        probe.bind(("127.0.0.1", 0))
+        free = probe.getsockname()[1]
+    yield {"S": s, "site": site, "port": held.getsockname()[1], "free": free}
     held.close()
 
 
@@ -253,7 +262,7 @@ def _tree(root: Path) -> dict[str, tuple[int, int]]:
 
 
 def _argv(case: Case, sb: dict) -> list[str]:
-    return [a.replace("{S}", str(sb["S"])).replace("{MODEL}", MODEL).replace("{PORT}", str(sb["port"]))
+    return [a.replace("{S}", str(sb["S"])).replace("{MODEL}", MODEL).replace("{PORT}", str(sb["port"])).replace("{FREE}", str(sb["free"]))
             for a in case.argv]  # fmt: skip
 
 

@@ -83,8 +83,6 @@ def _check_serve(args: argparse.Namespace) -> None:
         check_out_file("--stats-out", args.stats_out)
     if args.config is not None:
         check_file("--config", args.config, "a camera-server YAML config")
-    port = args.zenoh_port if args.zenoh_port is not None else instance_ports(instance).zenoh_port
-    check_port("--zenoh-port", port, "127.0.0.1")
     if args.pose_from is not None:
         scheme, _, rest = args.pose_from.partition(":")
         host, colon, port_s = rest.rpartition(":")
@@ -92,3 +90,5 @@ def _check_serve(args: argparse.Namespace) -> None:
             raise UsageError("--pose-from", args.pose_from, "a pymavlink URL like udpin:0.0.0.0:14560")
         if scheme in ("udpin", "udp"):
             check_port("--pose-from", int(port_s), host or "0.0.0.0", "udp")
+    port = args.zenoh_port if args.zenoh_port is not None else instance_ports(instance).zenoh_port
+    check_port("--zenoh-port", port, "127.0.0.1")  # last: the machine's state
