@@ -17,7 +17,7 @@ import sys
 from pathlib import Path
 
 from companion.config import DEFAULT_CONFIG_PATH, load_companion_config
-from msgs.cli import UsageError, config_refusal, flags_given, guard, one_line
+from msgs.cli import ExitCode, UsageError, config_refusal, flags_given, guard, one_line
 from msgs.config import ConfigError
 from msgs.inputs import check_endpoint, check_file, check_mavsdk_url, check_model, check_out_file
 from msgs.profiling import name_os_thread
@@ -82,8 +82,14 @@ def main(argv: list[str] | None = None) -> int:
         )
     except (FileNotFoundError, ValueError) as exc:
         raise UsageError("--model", str(cfg.detector.model_path), "a loadable detector", why=one_line(exc)) from None
-    asyncio.run(_run(Runtime(cfg, detector, args.stats_json)))
-    return 0
+    from mavsdk.asyncio import MavsdkError
+
+    try:
+        asyncio.run(_run(Runtime(cfg, detector, args.stats_json)))
+    except (OSError, MavsdkError) as exc:  # the link or the camera failed: infrastructure, not input
+        print(f"python -m companion: error: {type(exc).__name__}: {one_line(exc)}", file=sys.stderr)
+        return ExitCode.INFRA
+    return ExitCode.OK
 
 
 FLAGS = {
