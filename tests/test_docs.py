@@ -10,11 +10,13 @@ appear in the docs.
 
 from __future__ import annotations
 
+import functools
 import os
 import re
 import shlex
 import subprocess
 import sys
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 import pytest
@@ -90,17 +92,33 @@ def test_doc_links_resolve():
             assert resolved.exists() or rel in pending, f"{page.name}: broken link {target}"
 
 
-@pytest.mark.parametrize(("page", "cmd"), [c for c in COMMANDS if c[1] not in EXTERNAL], ids=lambda v: v[:60])
-def test_command_parses(page, cmd):
+def _help(cmd: str) -> subprocess.CompletedProcess:
     argv = _argv(cmd)
     if argv[0] == "make":
-        out = subprocess.run(["make", "-n", *argv[1:]], cwd=ROOT, capture_output=True, text=True, timeout=60)
-        assert out.returncode == 0, f"{page}: {cmd}: {out.stderr}"
-        return
-    out = subprocess.run([*argv, "--help"], cwd=ROOT, env=_env(), capture_output=True, text=True,
-                         timeout=HELP_TIMEOUT_S)  # fmt: skip
+        return subprocess.run(["make", "-n", *argv[1:]], cwd=ROOT, capture_output=True, text=True, timeout=60)
+    return subprocess.run([*argv, "--help"], cwd=ROOT, env=_env(), capture_output=True, text=True,
+                          timeout=HELP_TIMEOUT_S)  # fmt: skip
+
+
+UNIQUE = {c: page for page, c in reversed(COMMANDS) if c not in EXTERNAL}  # a command shown twice: once
+
+
+@functools.cache
+def _helps() -> dict[str, subprocess.CompletedProcess]:
+    """Every command's --help, two at a time (each is an interpreter start; most time is imports)."""
+    with ThreadPoolExecutor(max_workers=2) as pool:
+        return dict(zip(UNIQUE, pool.map(_help, UNIQUE), strict=True))
+
+
+@pytest.mark.parametrize("cmd", sorted(UNIQUE), ids=lambda v: v[:60])
+def test_command_parses(cmd):
+    page, out = UNIQUE[cmd], _helps()[cmd]
     assert out.returncode == 0, f"{page}: {cmd}: --help exited {out.returncode}: {out.stderr[-2000:]}"
-    missing = [f for f in _flags(argv) if f not in out.stdout]
+    if _argv(cmd)[0] == "make":
+        return
+    missing = [
+        f for f in _flags(_argv(cmd)) if not re.search(rf"(?<![\w-]){re.escape(f)}(?![\w-])", out.stdout)
+    ]
     assert not missing, f"{page}: {cmd}: flags not in its --help: {missing}"
 
 
