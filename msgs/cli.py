@@ -61,6 +61,13 @@ class UsageError(ValueError):
         super().__init__(one_line(text))
 
 
+class _Plain(UsageError):
+    """A refusal whose message is already complete (a config loader's own sentence)."""
+
+    def __init__(self, text: str) -> None:
+        ValueError.__init__(self, text)
+
+
 def one_line(text: str) -> str:
     """Collapse a (possibly multi-line) message into one line."""
     return "; ".join(part.strip() for part in str(text).splitlines() if part.strip())
@@ -137,11 +144,6 @@ def flags_given(
     out = {k: f for k, f in flags.items() if overrides.get(k) is not None}
     out.update({k: f"--set {k}" for k in set_keys})
     return out
-
-
-class _Plain(UsageError):
-    def __init__(self, text: str) -> None:
-        ValueError.__init__(self, text)
 
 
 def one_line_argparse() -> None:

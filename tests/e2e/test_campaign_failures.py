@@ -11,7 +11,7 @@ ROOT = Path(__file__).resolve().parents[2]
 def test_sitl_that_cannot_start_fails_each_trial_with_its_reason(tmp_path):
     cmd = [
         sys.executable, "-m", "groundstation", "campaign", "--trials", "2", "--seed", "1", "--no-progress",
-        "--model", str(ROOT / "models" / "helipad.pt"), "--out", str(tmp_path),
+        "--model", str(ROOT / "models" / "helipad.pt"), "--out", str(tmp_path), "--workers", "1",
         "--set", 'processes.extra_sitl_args=["--no-such-flag"]', "--set", "processes.start_retries=1",
         "--set", "probe.enabled=false",
     ]
