@@ -63,6 +63,13 @@ class ReadinessConfig(FrozenConfig):
         0.5, gt=0.0, le=60.0, description="first backoff after a temporary rejection, s"
     )
     retry_max_s: float = Field(4.0, gt=0.0, le=120.0, description="backoff ceiling (doubles up to it), s")
+    baro_rate_hz: float = Field(4.0, gt=0.0, le=50.0, description="ALTITUDE (barometer) rate asked for, Hz")
+    baro_rest_s: float = Field(
+        1.5,
+        ge=0.0,
+        le=30.0,
+        description="barometer averaged this long at rest after a landing, s (0: estimate only)",
+    )
     statustext_window_s: float = Field(
         5.0, ge=0.0, le=120.0, description="STATUSTEXT this long before a refusal goes into its error, s"
     )

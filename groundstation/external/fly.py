@@ -33,6 +33,8 @@ from groundstation.external.ready import GroundReference, NotReady, ground_refer
 log = logging.getLogger(__name__)
 
 PX4_TAKEOFF_MODE = (4 << 16) | (2 << 24)
+ALTITUDE_MSG_ID = 141
+PX4_HOLD_MODE = (PX4_HOLD[0] << 16) | (PX4_HOLD[1] << 24)  # custom_mode of AUTO.LOITER
 
 
 def _wait(pred, timeout_s: float, what: str, stop: threading.Event) -> None:
@@ -50,13 +52,17 @@ def take_off(
     link: GcsLink, cfg: PositioningConfig, ready: ReadinessConfig, stop: threading.Event,
     extra_checks: Callable[[], list[str]] = lambda: [],
 ) -> GroundReference | None:  # fmt: skip
-    """Wait until ready, read the ground, arm and climb ``takeoff_height_m`` above it (skipped, and None
-    returned, when already flying)."""
+    """Hold, read the ground, wait until ready, arm and climb ``takeoff_height_m`` above it (skipped, and
+    None returned, when already flying)."""
     deadline = time.monotonic() + ready.timeout_s
     st = link.wait_state(ready.timeout_s)
     if st.armed and st.landed_state != LANDED_ON_GROUND:
         log.info("already in the air at %s: no take-off", st.pos_ned_m)
         return None
+    if st.custom_mode != PX4_HOLD_MODE:  # PX4 goes back to the user's last mode (OFFBOARD) after an auto-land
+        # and disarm, and refuses to arm there without setpoints ("Resolve system health failures first")
+        with_retry("hold", lambda: link.set_mode(PX4_HOLD), ready, deadline, stop)
+    link.request_rate(ALTITUDE_MSG_ID, ready.baro_rate_hz)  # the barometer, for the vertical score
     ground = ground_reference(link, ready, deadline, stop)
     try:
         wait_ready(link, ready, deadline, stop, extra_checks)

@@ -71,6 +71,7 @@ class CommandRefused(GcsError):
     """A COMMAND_ACK other than ACCEPTED; ``texts`` are the autopilot's STATUSTEXT around it."""
 
     def __init__(self, command: int, result: int, texts: list[str]) -> None:
+        texts = list(dict.fromkeys(texts))  # a retried refusal repeats its reason
         why = f" (autopilot: {' | '.join(texts)})" if texts else ""
         super().__init__(f"{command_name(command)} refused: {result_name(result)}{why}")
         self.command, self.result, self.texts = command, result, texts
@@ -91,6 +92,7 @@ class VehicleState:
     custom_mode: int
     landed_state: int
     home_amsl_m: float | None
+    baro_alt_m: float | None = None  # ALTITUDE.altitude_monotonic (PX4: the barometer's, not the estimate's)
 
 
 class GcsLink:
@@ -107,6 +109,7 @@ class GcsLink:
         self._sys_status: tuple[int, int, int] | None = None  # present, enabled, health
         self._ekf_flags: int | None = None
         self.statustexts: deque[StatusText] = deque(maxlen=500)
+        self._chunks: dict[int, list[str]] = {}
         self.statustext_window_s = 5.0
         self.target_system = 0
         self.counts = {"received": 0, "forwarded": 0, "bad": 0}
@@ -155,9 +158,7 @@ class GcsLink:
             ):
                 self._seen[kind] = time.monotonic()
             if kind == "STATUSTEXT":
-                text = msg.text.rstrip("\t\x00 ") if isinstance(msg.text, str) else str(msg.text)
-                self.statustexts.append(StatusText(time.monotonic(), msg.severity, text))
-                log.info("autopilot says: %s", text)
+                self._statustext(msg)
             elif kind == "SYS_STATUS":
                 self._sys_status = (msg.onboard_control_sensors_present, msg.onboard_control_sensors_enabled,
                                     msg.onboard_control_sensors_health)  # fmt: skip
@@ -178,8 +179,22 @@ class GcsLink:
                 s["landed_state"] = msg.landed_state
             elif kind == "GLOBAL_POSITION_INT":
                 s["home_amsl_m"] = (msg.alt - msg.relative_alt) * 1e-3
+            elif kind == "ALTITUDE":
+                s["baro_alt_m"] = msg.altitude_monotonic if math.isfinite(msg.altitude_monotonic) else None
             elif kind == "COMMAND_ACK":
                 self._acks.put(msg)
+
+    def _statustext(self, msg) -> None:
+        """Keep a STATUSTEXT; chunks (MAVLink 2 ``id`` != 0) are joined until one shorter than 50 bytes."""
+        text = msg.text if isinstance(msg.text, str) else str(msg.text)
+        if getattr(msg, "id", 0):
+            self._chunks.setdefault(msg.id, []).append(text)
+            if len(text.encode()) >= 50 and len(self._chunks) < 16:
+                return
+            text = "".join(self._chunks.pop(msg.id, []))
+        text = text.rstrip("\t\x00 ")
+        self.statustexts.append(StatusText(time.monotonic(), msg.severity, text))
+        log.info("autopilot says: %s", text)
 
     def state(self) -> VehicleState | None:
         with self._lock:
@@ -187,7 +202,7 @@ class GcsLink:
         if "pos" not in s or not self.target_system:
             return None
         return VehicleState(s["t_s"], s["pos"], s["vel"], s["armed"], s["custom_mode"], s["landed_state"],
-                            s["home_amsl_m"])  # fmt: skip
+                            s["home_amsl_m"], s.get("baro_alt_m"))  # fmt: skip
 
     def wait_state(self, timeout_s: float) -> VehicleState:
         deadline = time.monotonic() + timeout_s
@@ -263,6 +278,13 @@ class GcsLink:
                     time.sleep(0.2)  # PX4 says why in a STATUSTEXT around its ACK
                     raise CommandRefused(cmd, ack.result, self.texts_since(t_sent - self.statustext_window_s))
         raise GcsError(f"{command_name(cmd)}: no COMMAND_ACK after {retries} tries")
+
+    def request_rate(self, msg_id: int, rate_hz: float) -> None:
+        """SET_MESSAGE_INTERVAL, best effort (an autopilot may refuse it; the default rate then stays)."""
+        try:
+            self.command(C.MAV_CMD_SET_MESSAGE_INTERVAL, msg_id, 1e6 / rate_hz, retries=1)
+        except GcsError as exc:
+            log.info("rate of message %d not changed: %s", msg_id, exc)
 
     def set_mode(self, main_sub: tuple[int, int]) -> None:
         self.command(C.MAV_CMD_DO_SET_MODE, C.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, *main_sub)

@@ -37,6 +37,7 @@ class GroundReference:
     z_m: float  # mean local z at rest on the ground (PX4's estimate drifts: not 0 after a flight)
     pos_ned_m: tuple[float, float, float]
     samples: int
+    baro_alt_m: float | None = None  # mean barometric altitude there (ALTITUDE.altitude_monotonic)
 
 
 def wait_ready(
@@ -84,6 +85,7 @@ def ground_reference(
     """The local z of the vehicle at rest on the ground (ON_GROUND, slower than ``rest_speed_m_s`` for
     ``rest_s``), averaged over that window: the ground a landing on the same pad comes back to."""
     window: list[tuple[float, float, float]] = []
+    baro: list[float] = []
     since: float | None = None
     while time.monotonic() < deadline:
         if stop.is_set():
@@ -97,12 +99,28 @@ def ground_reference(
         )
         if not at_rest:
             window.clear()
+            baro.clear()
             since = None
         else:
             since = now if since is None else since
             window.append(s.pos_ned_m)
+            if s.baro_alt_m is not None and (not baro or baro[-1] != s.baro_alt_m):
+                baro.append(s.baro_alt_m)  # distinct samples (ALTITUDE comes at a few Hz)
             if now - since >= cfg.rest_s and len(window) >= 3:
                 p = np.mean(np.array(window), axis=0)
-                return GroundReference(float(p[2]), tuple(float(x) for x in p), len(window))
+                b = float(np.mean(baro)) if baro else None
+                return GroundReference(float(p[2]), tuple(float(x) for x in p), len(window), b)
         time.sleep(0.05)
     raise NotReady("the vehicle never came to rest on the ground (landed state ON_GROUND, at rest)")
+
+
+def baro_at_rest(link: GcsLink, duration_s: float, stop: threading.Event) -> float | None:
+    """Mean barometric altitude over ``duration_s`` (the vehicle standing disarmed), None without one."""
+    vals: list[float] = []
+    deadline = time.monotonic() + duration_s
+    while time.monotonic() < deadline and not stop.is_set():
+        s = link.state()
+        if s is not None and s.baro_alt_m is not None and (not vals or vals[-1] != s.baro_alt_m):
+            vals.append(s.baro_alt_m)
+        time.sleep(0.05)
+    return float(np.mean(vals)) if vals else None

@@ -36,7 +36,7 @@ from groundstation.campaign.starts import trial_starts
 from groundstation.external.config import POSE_BASE_PORT, ExternalConfig
 from groundstation.external.fly import fly_to, take_off
 from groundstation.external.gcs import LANDED_ON_GROUND, PX4_HOLD, CommandRefused, GcsError, GcsLink
-from groundstation.external.ready import GroundReference, NotReady
+from groundstation.external.ready import GroundReference, NotReady, baro_at_rest
 from groundstation.external.report import ExternalReport
 from groundstation.external.scoring import in_ground_frame, judge
 from groundstation.procs import Child, ChildError
@@ -208,10 +208,20 @@ def _landing(f: _Flight, index: int, start, yaw_deg: float, rep: ExternalReport)
         outcome, reason = Outcome.CHILD_EXITED.value, str(exc)
     if outcome != "landed":
         _hold_if_flying(f.link)
-    time.sleep(0.3)  # the companion's next status (10 Hz) reports the end of its mission
+    baro_h = None
+    if outcome == "landed" and f.ground is not None and f.ground.baro_alt_m is not None:
+        end = baro_at_rest(f.link, f.cfg.readiness.baro_rest_s, f.stop)
+        baro_h = None if end is None else end - f.ground.baro_alt_m
+    else:
+        time.sleep(0.3)  # the companion's next status (10 Hz) reports the end of its mission
     last = mon.last if mon is not None else None
-    err, ok = judge(last, outcome == "landed", f.cfg.scoring)
+    err, ok, by_estimate = judge(last, outcome == "landed", f.cfg.scoring, baro_h, f.cfg.pad_offset_ned_m[2])
     rep.add(index, start, yaw_deg, outcome, ok, reason, mon, err, f, positioning_s, time.monotonic() - t0)
+    rep.extras[-1].update({
+        "final_error_z_source": "barometer" if baro_h is not None else "estimate",
+        "final_error_z_estimate_m": None if by_estimate is None else by_estimate.z_m,
+        "ground_baro_alt_m": None if f.ground is None else f.ground.baro_alt_m,
+    })  # fmt: skip
     log.info("trial %d: %s%s", index, outcome, f" ({reason})" if reason else "")
 
 

@@ -148,7 +148,7 @@ class Autopilot:
         if not self.landed and not force:
             return Result.DENIED, "arming in the air refused"
         if self.mode is FlightMode.OFFBOARD and not self.offboard_stream_ok(view.t_s):
-            return Result.DENIED, "offboard mode without setpoints"
+            return Result.TEMPORARILY_REJECTED, ARM_DENIED_HEALTH  # PX4: OFFBOARD's mode check fails
         failures = self.health.failures(view.t_s)
         if failures and not force:
             log.info("arming refused at t=%.2f s: %s", view.t_s, "; ".join(failures))

@@ -113,6 +113,7 @@ class MavlinkEndpoint:
         self._stop = threading.Event()
         self._threads: list[threading.Thread] = []
         self._snapshot: telemetry.Snapshot | None = None
+        self._text_id = 0
         self._handlers: dict[str, Callable[[MavLink, mavlink2.MAVLink_message], None]] = {
             "COMMAND_LONG": self._on_command_long,
             "COMMAND_INT": self._on_command_int,
@@ -174,9 +175,14 @@ class MavlinkEndpoint:
             self._last_heartbeat_wall_s = time.monotonic()
 
     def statustext(self, text: str, severity: int = mavlink2.MAV_SEVERITY_CRITICAL) -> None:
-        """STATUSTEXT on every link (PX4 tells every link why it refused)."""
+        """STATUSTEXT on every link (PX4 tells every link why it refused); a text over 50 bytes goes in
+        chunks with one ``id`` (MAVLink 2), the last one shorter than 50 bytes (null-terminated)."""
+        raw = text.encode()
+        chunks = [raw[i : i + 50] for i in range(0, len(raw) + 1, 50)] if len(raw) > 50 else [raw]
+        self._text_id = self._text_id % 65535 + 1 if len(chunks) > 1 else 0
         for link in self.links.values():
-            link.send(link.mav.statustext_encode(severity, text.encode()[:50]))
+            for seq, chunk in enumerate(chunks):
+                link.send(link.mav.statustext_encode(severity, chunk, self._text_id, seq))
         self.stats["statustext"] += 1
 
     # ---- telemetry (sim loop) -----------------------------------------------------------------
@@ -187,8 +193,14 @@ class MavlinkEndpoint:
         if name == "SYS_STATUS":
             return telemetry.sys_status(link.mav, prearm_ok=not ap.health.reported_failures())
         bias = ap.health.alt_bias_m
-        if bias:
-            snap = dataclasses.replace(snap, pos_ned_m=snap.pos_ned_m + [0.0, 0.0, bias])
+        if not bias:
+            return telemetry.build(name, link.mav, snap, self.home)
+        if name == "ALTITUDE":  # the barometer (altitude_monotonic) does not drift, the estimate does
+            msg = telemetry.build(name, link.mav, snap, self.home)
+            msg.altitude_amsl, msg.altitude_local, msg.altitude_relative = (
+                msg.altitude_amsl - bias, msg.altitude_local - bias, msg.altitude_relative - bias)  # fmt: skip
+            return msg
+        snap = dataclasses.replace(snap, pos_ned_m=snap.pos_ned_m + [0.0, 0.0, bias])
         return telemetry.build(name, link.mav, snap, self.home)
 
     def tick(self, snap: telemetry.Snapshot) -> None:

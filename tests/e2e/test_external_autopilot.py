@@ -152,6 +152,11 @@ def test_px4_refusals_are_waited_out_retried_and_never_lose_a_trial(tmp_path):
     assert ARM_DENIED_HEALTH in t1["statustexts"], t1
     assert t1["ground_local_z_m"] < t0["ground_local_z_m"] - 0.3  # the estimate drifted over trial 0
     assert all(abs(t["final_error_z_m"]) <= 1.0 and t["final_error_xy_m"] <= 4.0 for t in (t0, t1))
+    # the height is the barometer's (no drift, as PX4's): the estimate alone would be off by the drift
+    assert all(
+        t["final_error_z_source"] == "barometer" and abs(t["final_error_z_m"]) < 0.25 for t in (t0, t1)
+    )
+    assert t1["final_error_z_estimate_m"] > t1["final_error_z_m"] + 0.2, t1
     xy, z = _on_pad(end_a)  # the SITL's truth: really on the pad
     assert end_a.landed and not end_a.armed and xy <= 4.0 and abs(z) <= 1.0, (end_a, a)
     # B: waited for the new companion's link; then trial 1 refused with PX4's reason; SIGTERM kept both

@@ -4,10 +4,10 @@
 
 This project never builds or ships PX4: build it yourself (docs/px4.md: ``make px4_sitl_default`` in a
 PX4-Autopilot checkout) and point ``VTOL_PX4_BIN`` at the binary. Without it the test skips and says so.
-It starts PX4 as ``PX4_SIM_MODEL=sihsim_quadx PX4_SIMULATOR=sihsim px4 -i N -w <tmp> -d`` (a fresh
-working directory, so fresh parameters; instance N = ``VTOL_PX4_INSTANCE``, default 5, so its ports are
-14550+N for the ground station and 14540+N for the companion, and a PX4 of your own on 14550 is left
-alone), waits for "Ready for takeoff", and flies ``VTOL_PX4_TRIALS`` landings (default 3) from
+It starts PX4 as ``PX4_SIM_MODEL=sihsim_quadx PX4_SIMULATOR=sihsim px4 -i N -w <tmp> -d <bin>/../etc``
+(a fresh working directory, so fresh parameters; instance N = ``VTOL_PX4_INSTANCE``, default 5: the
+companion's port is 14540+N, while PX4 sends its ground-station stream to 14550 whatever N, so close
+QGroundControl), waits for "Ready for takeoff", and flies ``VTOL_PX4_TRIALS`` landings (default 3) from
 (9, -7, -25) m with ``python -m groundstation launch --external-autopilot``. Every trial must land within
 4 m / 1 m as the station scores it (PX4's own estimate, against the ground it took off from: no ground
 truth exists here); the report and plots must be written. PX4's MAVLink goes to 127.0.0.1 only.
@@ -50,7 +50,8 @@ def px4(tmp_path):
     log_path = tmp_path / "px4.log"
     with log_path.open("w") as log:
         proc = subprocess.Popen(
-            [str(binary), "-i", str(INSTANCE), "-w", str(tmp_path / "rootfs"), "-d"], env=env,
+            [str(binary), "-i", str(INSTANCE), "-w", str(tmp_path / "rootfs"), "-d", str(binary.parent.parent / "etc")],
+            env=env,
             stdout=log, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL, start_new_session=True,
         )  # fmt: skip
     try:
@@ -76,7 +77,7 @@ def test_px4_sih_lands_again_and_again(px4, tmp_path):
     out = tmp_path / "gs"
     report = out / "external.json"
     cmd = [sys.executable, "-m", "groundstation", "launch", "--external-autopilot",
-           "--mavlink", f"udpin:127.0.0.1:{14550 + INSTANCE}", "--companion-mavlink", f"udpin://127.0.0.1:{14540 + INSTANCE}",
+           "--mavlink", "udpin:127.0.0.1:14550", "--companion-mavlink", f"udpin://127.0.0.1:{14540 + INSTANCE}",
            "--instance", str(INSTANCE), "--rest-height-m", "0", "--start-ned", "9", "-7", "-25", "--condition", "day",
            "--trials", str(TRIALS), "--out", str(out), "--report", str(report), "-v"]  # fmt: skip
     env = {**os.environ, "OMP_NUM_THREADS": "1", "PYTHONUNBUFFERED": "1"}

@@ -2,7 +2,9 @@
 take-off (groundstation/external/scoring.py), through the campaign's trial monitor as a run does.
 
 The estimate drifts (PX4 SIH: local z -1.09 m at rest after one flight where it started near 0), so the
-ground reference is the local z at rest before take-off, not 0."""
+ground reference is the local z at rest before take-off, not 0; where the autopilot streams its
+barometer, the height above that ground is the barometer's (PX4 SIH: the estimate put a vehicle standing
+on the pad 1.61 m up, its barometer 0.03 m)."""
 
 import pytest
 
@@ -18,7 +20,7 @@ def truth(t, pos, landed, armed, vel=(0.0, 0.0, 0.0)):
     return SimTruth(t, tuple(pos), tuple(vel), LEVEL, landed, armed, "LAND", (0.0, 0.0, 0.0))
 
 
-def fly(samples, ground_z_m, rest_height_m=0.0, timeout_s=150.0, pad=(0.0, 0.0, 0.0)):
+def fly(samples, ground_z_m, rest_height_m=0.0, timeout_s=150.0, pad=(0.0, 0.0, 0.0), baro_height_m=None):
     """Feed the samples through the monitor in the ground frame; (outcome, error, success)."""
     scoring = ScoringConfig(rest_height_m=rest_height_m)
     mon = TrialMonitor(scoring, timeout_s)
@@ -27,7 +29,7 @@ def fly(samples, ground_z_m, rest_height_m=0.0, timeout_s=150.0, pad=(0.0, 0.0, 
         outcome = mon.update(in_ground_frame(tr, ground_z_m + rest_height_m, pad))
         if outcome is not None:
             break
-    err, ok = judge(mon.last, outcome is Outcome.LANDED, scoring)
+    err, ok, _ = judge(mon.last, outcome is Outcome.LANDED, scoring, baro_height_m, pad[2])
     return outcome, err, ok
 
 
@@ -74,3 +76,18 @@ def test_landing_outside_4_m_fails_and_rest_height_is_taken_out_once():
     # our SITL: the CG stands 1.2 m over the gear, local z -1.2 at rest on the pad
     outcome, err, ok = fly(descent((1.0, 1.0, -1.2)), ground_z_m=-1.2, rest_height_m=1.2)
     assert ok and err.z_m == pytest.approx(0.0)
+
+
+def test_barometer_judges_height_when_the_estimate_wandered():
+    # PX4 SIH, trial 1 of the 10 in docs/px4.md: standing on the pad, the estimate 1.61 m "up"
+    samples = descent((0.56, 0.0, 0.621 - 1.61))
+    assert not fly(samples, ground_z_m=0.621)[2]  # by the estimate alone: a false failure
+    outcome, err, ok = fly(samples, ground_z_m=0.621, baro_height_m=0.03)
+    assert outcome is Outcome.LANDED and ok and err.z_m == pytest.approx(0.03)
+
+
+def test_roof_landing_fails_by_the_barometer_too():
+    outcome, err, ok = fly(descent((0.5, 0.5, -3.0)), ground_z_m=0.0, baro_height_m=3.05)
+    assert outcome is Outcome.LANDED and not ok and err.z_m == pytest.approx(3.05)
+    # a pad set 3 m up on purpose (--pad-offset-ned 0 0 -3): the same roof is the pad
+    assert fly(descent((0.5, 0.5, -3.0)), ground_z_m=0.0, baro_height_m=3.05, pad=(0.0, 0.0, -3.0))[2]
