@@ -129,3 +129,28 @@ def test_gcs_link_on_a_taken_port_is_a_clear_os_error():
         taken.bind(("127.0.0.1", 0))
         with pytest.raises(OSError, match="in use"):
             GcsLink(taken.getsockname()[1])
+
+
+def test_gcs_framing_keeps_good_packets_and_counts_bad_ones():
+    """The recorder frames packets without decoding them: v2 and v1 packets in one datagram come out
+    as sent, a corrupted CRC or a truncated packet is dropped and counted."""
+    from pymavlink.dialects.v20 import common as mavlink2
+
+    from groundstation.tlog import split_packets
+
+    mav = mavlink2.MAVLink(None, srcSystem=1, srcComponent=1)
+    hb = mav.heartbeat_encode(6, 8, 0, 0, 0).pack(mav)
+    att = mav.attitude_encode(1000, 0.1, 0.2, 0.3, 0.0, 0.0, 0.0).pack(mav)
+    mav1 = mavlink2.MAVLink(None, srcSystem=1, srcComponent=1)
+    mav1.WIRE_PROTOCOL_VERSION = "1.0"
+    hb1 = mav1.heartbeat_encode(6, 8, 0, 0, 0).pack(mav1, force_mavlink1=True)
+    packets, bad = split_packets(hb + att + hb1)
+    assert bad == 0
+    assert [m for m, _ in packets] == [0, mavlink2.MAVLINK_MSG_ID_ATTITUDE, 0]
+    assert [p for _, p in packets] == [hb, att, hb1]
+    corrupt = bytearray(att)
+    corrupt[12] ^= 0xFF  # a payload byte: the CRC no longer matches
+    packets, bad = split_packets(hb + bytes(corrupt))
+    assert [p for _, p in packets] == [hb] and bad == 1
+    assert split_packets(att[:-3]) == ([], 1)
+    assert split_packets(b"\x00garbage") == ([], 1)
