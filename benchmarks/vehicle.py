@@ -28,7 +28,7 @@ import jax  # noqa: E402
 import jax.numpy as jnp  # noqa: E402
 import numpy as np  # noqa: E402
 
-from sitl.vehicle import Reference, VehicleSim  # noqa: E402
+from sitl.vehicle import Reference, VehicleSim, advance  # noqa: E402
 
 SINGLE_TARGET = 10_000.0
 BATCH_TARGET = 1_000_000.0
@@ -64,7 +64,9 @@ def batch_inputs(sim: VehicleSim, n: int):
     one = sim.hover_state([0.0, 0.0, -50.0], 0.0)
     stacked = jax.tree_util.tree_map(lambda a: jnp.broadcast_to(a, (n, *a.shape)), one)
     down = jnp.asarray(rng.uniform(-120, -20, n), dtype=jnp.float32)
-    stacked = stacked._replace(vehicle=stacked.vehicle._replace(pos_ned_m=stacked.vehicle.pos_ned_m.at[:, 2].set(down)))
+    stacked = stacked._replace(
+        vehicle=stacked.vehicle._replace(pos_ned_m=stacked.vehicle.pos_ned_m.at[:, 2].set(down))
+    )
     vel = jnp.asarray(rng.uniform(-1, 1, (n, 3)), dtype=jnp.float32)
     refs = jax.vmap(lambda v: Reference.velocity(v, yaw=0.0))(vel)
     return stacked, refs
@@ -77,21 +79,26 @@ def bench_batched(sim: VehicleSim, n: int, steps: int, repeats: int = 3) -> floa
 
 def bench_vmap(sim: VehicleSim, n: int, steps: int) -> float:
     states, refs = batch_inputs(sim, n)
-    run = jax.jit(jax.vmap(lambda s, r: sim._advance_impl(s, r, steps)))
+    run = jax.jit(jax.vmap(lambda s, r: advance(sim.model, s, r, steps)))
     return n * steps / _timed(run, states, refs, repeats=3)
 
 
 def bench_all_cores(steps: int) -> dict | None:
     """``advance_batch`` of 1000 vehicles with one JAX CPU device per core, in a child process."""
     cores = os.cpu_count() or 1
-    env = dict(os.environ, XLA_FLAGS=f"{os.environ.get('XLA_FLAGS', '')} --xla_force_host_platform_device_count={cores}")
+    env = dict(
+        os.environ,
+        XLA_FLAGS=f"{os.environ.get('XLA_FLAGS', '')} --xla_force_host_platform_device_count={cores}",
+    )
     code = (
         "import json, sys; sys.path.insert(0, sys.argv[1]); import jax; from benchmarks.vehicle import bench_batched;"
         "from sitl.vehicle import VehicleSim;"
         "print(json.dumps({'devices': len(jax.devices()), 'rate': bench_batched(VehicleSim(), 1000, int(sys.argv[2]), 5)}))"
     )
     root = str(Path(__file__).resolve().parents[1])
-    out = subprocess.run([sys.executable, "-c", code, root, str(steps)], env=env, capture_output=True, text=True)
+    out = subprocess.run(
+        [sys.executable, "-c", code, root, str(steps)], env=env, capture_output=True, text=True
+    )
     if out.returncode != 0:
         print(f"all-cores run failed: {out.stderr.strip().splitlines()[-1:]}")
         return None
@@ -112,7 +119,9 @@ def main(argv: list[str] | None = None) -> int:
     for n in BATCH_STEPS:
         steps = max(10, int(scale * BATCH_STEPS[n]))
         batched[n] = bench_batched(sim, n, steps)
-        print(f"batched {n:>6} vehicles: {batched[n]:>12,.0f} vehicle-steps/s  ({batched[n] / single:.1f}x single)")
+        print(
+            f"batched {n:>6} vehicles: {batched[n]:>12,.0f} vehicle-steps/s  ({batched[n] / single:.1f}x single)"
+        )
     steps_1000 = max(10, int(scale * BATCH_STEPS[1000]))
     vmapped = bench_vmap(sim, 1000, steps_1000)
     print(f"jax.vmap of advance, 1000 vehicles: {vmapped:>12,.0f} vehicle-steps/s")
@@ -121,10 +130,16 @@ def main(argv: list[str] | None = None) -> int:
     cpu_share = (time.process_time() - cpu0) / (time.perf_counter() - wall0)
     all_cores = bench_all_cores(steps_1000)
     if all_cores:
-        print(f"batched   1000 vehicles on {all_cores['devices']} CPU devices: {all_cores['rate']:>12,.0f} vehicle-steps/s")
-    print(f"single vehicle: {single:,.0f} steps/s ({single / 200:.0f}x real time at 200 Hz; target {SINGLE_TARGET:,.0f})")
+        print(
+            f"batched   1000 vehicles on {all_cores['devices']} CPU devices: {all_cores['rate']:>12,.0f} vehicle-steps/s"
+        )
+    print(
+        f"single vehicle: {single:,.0f} steps/s ({single / 200:.0f}x real time at 200 Hz; target {SINGLE_TARGET:,.0f})"
+    )
     print(f"batched 1000: {batched[1000]:,.0f} vehicle-steps/s (target {BATCH_TARGET:,.0f})")
-    print(f"this process got {cpu_share:.2f} CPU-seconds per wall second (machine load: {os.getloadavg()[0]:.1f})")
+    print(
+        f"this process got {cpu_share:.2f} CPU-seconds per wall second (machine load: {os.getloadavg()[0]:.1f})"
+    )
     report = {
         "single_steps_per_s": single,
         "batched_vehicle_steps_per_s": batched[1000],

@@ -20,7 +20,7 @@ def to_reference(t: ControlTarget) -> Reference:
 
 
 def to_view(obs: Observation, t_s: float) -> VehicleView:
-    """The autopilot's view at the process clock ``t_s`` (monotonic across resets, unlike obs.t_s)."""
+    """The autopilot's view at the process clock ``t_s`` (monotonic across resets, unlike the step count)."""
     return VehicleView(
         t_s=t_s,
         pos_ned_m=obs.pos_ned_m,

@@ -214,7 +214,7 @@ class ControlFeatures(NamedTuple):
 
     A controller update is ``command(gains, control_features(...)[0])``. The two are separate so that a
     stepping loop can compute the features at the end of one step and the command at the start of the
-    next (``sim.advance_steps``): the features then cross the loop boundary as stored arrays."""
+    next (``model.advance``): the features then cross the loop boundary as stored arrays."""
 
     dx: jnp.ndarray  # (13, *batch) velocity, rate and attitude errors, integrators
     w_fwd: jnp.ndarray  # (nf, *batch) weights over the forward-speed grid

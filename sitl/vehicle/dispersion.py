@@ -21,7 +21,7 @@ import jax
 import numpy as np
 
 from sitl.vehicle.controller import Reference
-from sitl.vehicle.sim import OBS_SLICES, VehicleSim
+from sitl.vehicle.sim import VehicleSim
 
 SETTLE_AFTER_LAST_S = 2.0  # keep stepping this long after the last touchdown (bounce read-out)
 
@@ -46,7 +46,12 @@ class DispersionCase:
 def _stats(x: np.ndarray, keys: tuple[str, ...]) -> dict:
     if x.size == 0:
         return {k: None for k in keys}
-    f = {"p50": lambda a: np.percentile(a, 50), "p95": lambda a: np.percentile(a, 95), "max": np.max, "mean": np.mean}
+    f = {
+        "p50": lambda a: np.percentile(a, 50),
+        "p95": lambda a: np.percentile(a, 95),
+        "max": np.max,
+        "mean": np.mean,
+    }
     return {k: float(f[k](x)) for k in keys}
 
 
@@ -68,14 +73,19 @@ def run_case(
     Raises ``msgs.config.ConfigError`` (naming the field) for an intensity or wind the config refuses."""
     sim = VehicleSim(
         config_path,
-        overrides={"wind.turbulence_sigma_m_s": float(sigma_m_s), "wind.steady_ned_m_s": [float(w) for w in wind_ned_m_s]},
+        overrides={
+            "wind.turbulence_sigma_m_s": float(sigma_m_s),
+            "wind.steady_ned_m_s": [float(w) for w in wind_ned_m_s],
+        },
     )
     gear_height = sim.config.gear.height_m
     states = sim.stack(
-        [sim.hover_state([0.0, 0.0, -(start_height_m + gear_height)], 0.0, seed=seed * 100_003 + i) for i in range(vehicles)]
+        [
+            sim.hover_state([0.0, 0.0, -(start_height_m + gear_height)], 0.0, seed=seed * 100_003 + i)
+            for i in range(vehicles)
+        ]
     )
     ref = Reference.make(vel=(0.0, 0.0, descent_m_s), pos_hold=(1.0, 1.0, 0.0), yaw=0.0)
-    readout = jax.jit(jax.vmap(sim._observe_impl))
     dt_chunk = chunk_steps * sim.dt_s
     t_max = 2.0 * start_height_m / descent_m_s + 10.0 + SETTLE_AFTER_LAST_S
     down = np.full(vehicles, np.nan)  # sim time of first contact
@@ -88,15 +98,15 @@ def run_case(
     while t < t_max:
         states = sim.advance_batch(states, ref, chunk_steps)
         t += dt_chunk
-        obs = np.asarray(readout(states))
-        gear_down = obs[:, OBS_SLICES["gear_down_max"]][:, 0]
-        new = np.isnan(down) & (gear_down >= 0.0)
+        obs = sim.observe_batch(states)
+        height = obs.height_agl_m  # (vehicles,) of the lowest gear point
+        new = np.isnan(down) & (height <= 0.0)
         down[new] = t
-        ne[new] = obs[new][:, OBS_SLICES["pos"]][:, :2]
+        ne[new] = obs.pos_ned_m[new, :2]
         sink[new] = sink_prev[new]
-        sink_prev = obs[:, OBS_SLICES["vel_ned"]][:, 2]
+        sink_prev = obs.vel_ned_m_s[:, 2]
         after = ~np.isnan(down) & ~new
-        bounce[after] = np.maximum(bounce[after], -gear_down[after])
+        bounce[after] = np.maximum(bounce[after], height[after])
         if on_chunk is not None:
             on_chunk(t, t_max)
         if not np.isnan(down).any() and t >= np.nanmax(down) + SETTLE_AFTER_LAST_S:
@@ -150,4 +160,3 @@ def plot_cases(cases: list[DispersionCase], path) -> None:
     fig.tight_layout()
     fig.savefig(path, dpi=120)
     plt.close(fig)
-

@@ -1,6 +1,8 @@
 """Rigid-body 6-DOF dynamics with rotor-speed and surface actuators; one pure RK4 step.
 
-``step(params, state, command, wind_ned, dt)`` is pure and jittable; batching is ``jax.vmap`` over it.
+``step(params, state, command, wind_ned, dt)`` is pure and jittable. Arrays are component-first, so a
+batch is laid out batch-last (trailing axes, ``(3, n)``: forces.py) and runs through this same function;
+``jax.vmap`` over it also works and gives the same numbers (2.4x slower on CPU).
 The wind is held constant over a step (it is advanced once per step by ``environment.py``).
 """
 

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from msgs.config import ConfigError
-from sitl.vehicle import Reference, VehicleSim
+from sitl.vehicle import Reference, VehicleSim, advance
 from sitl.vehicle.params import LIFT_ROTOR_DIAMETER_M, MASS_KG
 
 CHUNK = 200  # one compiled scan length shared by the tests (1 s of sim time)
@@ -41,7 +41,7 @@ def test_hover_holds_30_s_without_position_loop(sim):
     start = np.array([10.0, -5.0, -60.0])
     state = run(sim, sim.hover_state(start, 0.7), Reference.velocity([0.0, 0.0, 0.0], yaw=0.7), 30.0)
     obs = sim.observe(state)
-    assert obs.t_s == pytest.approx(30.0)
+    assert obs.step_index * sim.dt_s == pytest.approx(30.0)
     assert abs(obs.pos_ned_m[2] - start[2]) < 0.1
     assert np.hypot(*(obs.pos_ned_m[:2] - start[:2])) < 0.1
     assert abs(obs.euler_rad[2] - 0.7) < 0.01
@@ -98,7 +98,9 @@ def _assert_same_states(a, b):
 
 def test_vmap_over_64_vehicles_equals_single_runs(sim):
     states, refs = _batch_inputs(sim, 64)
-    batched = jax.jit(jax.vmap(lambda s, r: sim._advance_impl(s, r, CHUNK)))(sim.stack(states), sim.stack(refs))
+    batched = jax.jit(jax.vmap(lambda s, r: advance(sim.model, s, r, CHUNK)))(
+        sim.stack(states), sim.stack(refs)
+    )
     singles = sim.stack([sim.advance(s, r, CHUNK) for s, r in zip(states, refs, strict=True)])
     _assert_same_states(batched, singles)
     assert float(jnp.std(batched.vehicle.pos_ned_m[:, 2])) > 1.0  # the 64 really differ
@@ -151,7 +153,9 @@ def test_advance_batch_splits_over_several_cpu_devices(tmp_path):
     results = []
     for flags in ("", "--xla_force_host_platform_device_count=2"):
         env = dict(os.environ, XLA_FLAGS=flags, PYTHONPATH=str(root))
-        out = subprocess.run([sys.executable, "-c", _SPLIT_RUN], env=env, capture_output=True, text=True, timeout=300)
+        out = subprocess.run(
+            [sys.executable, "-c", _SPLIT_RUN], env=env, capture_output=True, text=True, timeout=300
+        )
         assert out.returncode == 0, out.stderr[-2000:]
         results.append(json.loads(out.stdout.strip().splitlines()[-1]))
     one, two = results
@@ -160,8 +164,12 @@ def test_advance_batch_splits_over_several_cpu_devices(tmp_path):
 
 
 def test_runs_are_bit_for_bit_repeatable(sim):
-    a = sim.advance(sim.hover_state([1.0, 2.0, -30.0], 0.1), Reference.velocity([1.0, -0.5, 0.3], yaw=0.4), CHUNK)
-    b = sim.advance(sim.hover_state([1.0, 2.0, -30.0], 0.1), Reference.velocity([1.0, -0.5, 0.3], yaw=0.4), CHUNK)
+    a = sim.advance(
+        sim.hover_state([1.0, 2.0, -30.0], 0.1), Reference.velocity([1.0, -0.5, 0.3], yaw=0.4), CHUNK
+    )
+    b = sim.advance(
+        sim.hover_state([1.0, 2.0, -30.0], 0.1), Reference.velocity([1.0, -0.5, 0.3], yaw=0.4), CHUNK
+    )
     for x, y in zip(jax.tree_util.tree_leaves(a), jax.tree_util.tree_leaves(b), strict=True):
         assert np.array_equal(np.asarray(x), np.asarray(y))
 
@@ -171,7 +179,7 @@ def test_grad_of_final_altitude_wrt_command_is_finite_and_physical(sim):
 
     def final_down(vz):
         ref = Reference.velocity(jnp.array([0.0, 0.0, 1.0]) * vz, yaw=0.0)
-        return sim._advance_impl(state, ref, CHUNK).vehicle.pos_ned_m[2]
+        return advance(sim.model, state, ref, CHUNK).vehicle.pos_ned_m[2]
 
     g = jax.jit(jax.grad(final_down))(jnp.float32(0.5))  # jitted: compiled once, persistent cache
     assert np.isfinite(float(g))
