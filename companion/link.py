@@ -119,7 +119,7 @@ class AutopilotLink:
         """Coroutines, one per stream, to run in the caller's TaskGroup."""
         return [
             self._follow(self._system.is_connected_state(), self._on_connected),
-            self._follow(self._tm.subscribe_attitude_quaternion(), self._on_attitude),
+            self._follow(self._tm.subscribe_attitude_quaternion(), self._on_attitude, notify=True),
             self._follow(self._tm.subscribe_position_velocity_ned(), self._on_pos_vel),
             self._follow(self._tm.subscribe_distance_sensor(), self._on_range),
             self._follow(self._tm.subscribe_armed(), self._set("armed")),
@@ -129,11 +129,14 @@ class AutopilotLink:
             self._follow(self._tm.subscribe_health(), self._on_health),
         ]
 
-    async def _follow(self, stream, handler) -> None:
+    async def _follow(self, stream, handler, notify: bool = False) -> None:
+        """Keep one field current; ``notify`` wakes ``pose_at`` waiters (only the attitude stamp matters
+        to them, so the other streams skip the condition's lock)."""
         async for value in stream:
             handler(value)
-            async with self._updated:
-                self._updated.notify_all()
+            if notify:
+                async with self._updated:
+                    self._updated.notify_all()
 
     def _set(self, name: str):
         return lambda value: setattr(self.telemetry, name, value)

@@ -51,11 +51,16 @@ processes:
     clock.ack_timeout_s: 10.0
     clock.physics_steps_per_tick: 5   # autopilot at 40 Hz over the 200 Hz physics: 3x the sim speed
     # Every frame's own telemetry (position, attitude, range, landed state at t_k) goes out before it at
-    # 10 Hz whatever these say; the periodic pose streams between frames steer nothing in lockstep.
+    # 10 Hz whatever these say; the periodic streams between frames steer nothing in lockstep.
     mavlink.rates_hz.LOCAL_POSITION_NED: 5.0
     mavlink.rates_hz.GLOBAL_POSITION_INT: 5.0
     mavlink.rates_hz.ATTITUDE: 5.0
     mavlink.rates_hz.ATTITUDE_QUATERNION: 5.0
+    mavlink.rates_hz.DISTANCE_SENSOR: 5.0
+    mavlink.rates_hz.EXTENDED_SYS_STATE: 2.0
+    mavlink.rates_hz.SYS_STATUS: 2.0
+    mavlink.rates_hz.GPS_RAW_INT: 2.0
+    mavlink.rates_hz.ALTITUDE: 2.0
   lockstep_camera_overrides:  # lockstep only: merged into the camera config
     encoding: bgr8           # raw pixels on loopback: no JPEG encode/decode (realtime keeps JPEG)
   lockstep_companion_overrides:  # lockstep waits for the companion: wall-clock camera/pose timeouts only add noise

@@ -22,6 +22,7 @@ telemetry stamped at or after the frame's ``stamp_us`` sees the pose the frame w
 from __future__ import annotations
 
 import math
+import struct
 from dataclasses import dataclass
 from enum import StrEnum
 
@@ -46,9 +47,18 @@ class ClockMode(StrEnum):
     LOCKSTEP = "lockstep"
 
 
+_F32 = struct.Struct("<f")
+
+
 def as_f32(x: float) -> float:
-    """The value a float takes on the MAVLink wire (float32), for exact comparisons."""
-    return float(np.float32(x))
+    """The value a float takes on the MAVLink wire (float32), for exact comparisons.
+
+    Packed as a C float (round to nearest, as numpy's cast; a third of its cost); beyond float32's
+    range numpy's answer (infinity)."""
+    try:
+        return _F32.unpack(_F32.pack(x))[0]
+    except OverflowError:
+        return float(np.float32(x))
 
 
 @dataclass(frozen=True)

@@ -19,8 +19,13 @@ REPO_ROOT = Path(__file__).resolve().parents[2]
 DEFAULT_CONFIG_PATH = REPO_ROOT / "configs" / "campaign.yaml"
 
 
-# Pose streams whose periodic rate lockstep campaigns lower: each frame's own copy goes out before it anyway.
-LOCKSTEP_POSE_STREAMS = ("LOCAL_POSITION_NED", "GLOBAL_POSITION_INT", "ATTITUDE", "ATTITUDE_QUATERNION")
+# Periodic streams lockstep campaigns slow down (sim-time Hz): the pose, range and landed state at every
+# frame go out just before it whatever these say, and nothing between frames steers (each message costs
+# the SITL, MAVSDK and the ground station's recorder a parse).
+LOCKSTEP_STREAM_RATES_HZ = {
+    "LOCAL_POSITION_NED": 5.0, "GLOBAL_POSITION_INT": 5.0, "ATTITUDE": 5.0, "ATTITUDE_QUATERNION": 5.0,
+    "DISTANCE_SENSOR": 5.0, "EXTENDED_SYS_STATE": 2.0, "SYS_STATUS": 2.0, "GPS_RAW_INT": 2.0, "ALTITUDE": 2.0,
+}  # fmt: skip
 
 MAX_INSTANCES = 10  # instance N uses ports +N and keys vtol/{N+1}; the SITL accepts 0-9
 
@@ -117,7 +122,7 @@ class ProcessConfig(FrozenConfig):
     lockstep_sitl_overrides: dict[str, Any] = Field(
         default_factory=lambda: {
             "clock.ack_timeout_s": 10.0, "clock.physics_steps_per_tick": 5,
-            **{f"mavlink.rates_hz.{m}": 5.0 for m in LOCKSTEP_POSE_STREAMS},
+            **{f"mavlink.rates_hz.{m}": hz for m, hz in LOCKSTEP_STREAM_RATES_HZ.items()},
         },
         description="dotted fields merged into the SITL config for campaigns (a derived YAML under out/)",
     )
