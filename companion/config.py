@@ -39,7 +39,9 @@ class CameraConfig(FrozenConfig):
     """Camera source. ``source``: 'zenoh' or 'opencv:DEVICE_FILE_OR_URL'. Intrinsics are for OpenCV only."""
 
     source: str = Field("zenoh", description="'zenoh' or 'opencv:<device index | file | URL>'")
-    nominal_period_s: float = Field(0.1, gt=0, le=5, description="frame period assumed for the first frame [s]")
+    nominal_period_s: float = Field(
+        0.1, gt=0, le=5, description="frame period assumed for the first frame [s]"
+    )
     stale_after_s: float = Field(0.5, gt=0, le=10, description="no frame for this long -> camera stale [s]")
     max_payload_bytes: int = Field(
         8 * 1024 * 1024, ge=1024, description="larger payloads are dropped [bytes]"
@@ -92,14 +94,6 @@ class ControlConfig(FrozenConfig):
     final_descent_speed_m_s: float = Field(1.0, gt=0, le=5, description="final descent rate [m/s]")
     touchdown_speed_m_s: float = Field(0.5, gt=0, le=5, description="final descent rate at touchdown [m/s]")
     flare_range_m: float = Field(4.0, ge=0, le=50, description="slow down linearly below this range [m]")
-    blind_final_max_height_m: float = Field(
-        30.0, ge=0, le=200, description="target lost while aligned below this height -> final descent [m]"
-    )
-    final_handover_height_m: float = Field(
-        30.0, ge=0, le=200, description="aligned at or below this height -> final descent on the pad "
-        "estimate, the detector no longer steering (0: only when the box overflows the frame) [m]",
-    )
-    touchdown_range_m: float = Field(0.6, ge=0, le=20, description="rangefinder reading at touchdown [m]")
     pad_estimate_alpha: float = Field(0.3, gt=0, le=1, description="weight of a new pad position fix [-]")
     border_margin_px: float = Field(
         3.0, ge=0, description="a box this near the edge overflows the frame [px]"
@@ -107,10 +101,18 @@ class ControlConfig(FrozenConfig):
 
 
 class MissionConfig(FrozenConfig):
+    """The landing mission's decisions (companion/mission.py). Heights are above the ground (pad)."""
+
     auto_land: bool = Field(False, description="start landing as soon as the vehicle holds in the air")
     takeoff_if_on_ground: bool = Field(True, description="arm and take off when started on the ground")
     takeoff_height_m: float = Field(
         30.0, gt=1, le=500, description="take-off height if started on ground [m]"
+    )
+    takeoff_done_frac: float = Field(
+        0.9, gt=0, le=1, description="the take-off is done at this share of takeoff_height_m [-]"
+    )
+    offboard_retry_s: float = Field(
+        2.0, ge=0, le=60, description="after a refused offboard start, hold this long before retrying [s]"
     )
     acquire_hold_s: float = Field(
         2.0, ge=0, le=60, description="hold this long before climbing to search [s]"
@@ -118,9 +120,36 @@ class MissionConfig(FrozenConfig):
     search_climb_m_s: float = Field(1.0, gt=0, le=10, description="climb rate while searching [m/s]")
     max_search_height_m: float = Field(120.0, gt=1, le=1000, description="stop climbing here [m]")
     lost_after_s: float = Field(1.0, gt=0, le=30, description="no confirmed target for this long -> lost [s]")
+    blind_final_max_height_m: float = Field(
+        30.0, ge=0, le=200, description="target lost while aligned below this height -> final descent [m]"
+    )
+    final_handover_height_m: float = Field(
+        30.0,
+        ge=0,
+        le=200,
+        description="aligned at or below this height -> final descent on the pad "
+        "estimate, the detector no longer steering (0: only when the box overflows the frame) [m]",
+    )
+    touchdown_range_m: float = Field(0.6, ge=0, le=20, description="rangefinder reading at touchdown [m]")
     landed_disarm_wait_s: float = Field(
         5.0, gt=0, le=60, description="disarm if still armed after landing [s]"
     )
+    min_step_s: float = Field(
+        1e-3, gt=0, le=0.1, description="a shorter time between steps is taken as this (controller dt) [s]"
+    )
+    max_step_s: float = Field(
+        1.0,
+        gt=0,
+        le=10,
+        description="a longer time between steps is taken as this, so a late frame does "
+        "not jump the controller's rate limits and integrators [s]",
+    )
+
+    @model_validator(mode="after")
+    def _check_step_range(self) -> MissionConfig:
+        if self.min_step_s >= self.max_step_s:
+            raise ValueError(f"min_step_s ({self.min_step_s}) must be below max_step_s ({self.max_step_s})")
+        return self
 
 
 class StatusConfig(FrozenConfig):

@@ -16,15 +16,19 @@ needs no camera and carries on); link lost -> wait link, and the landing resumes
 ``step`` is called once per camera frame and also when the camera times out, with the autopilot's time
 ``t_s``; it returns a ``Decision``: the phase, the autopilot actions to perform (awaited, in order,
 before the setpoint goes out, except that a START_OFFBOARD is preceded by its setpoint), and the
-velocity setpoint, if any.
+velocity setpoint, if any. It runs the handler of the current phase from ``Mission.HANDLERS``; what the
+landing has built up so far is one ``LandingProgress``, replaced by a fresh one on every new 'land'.
+Every threshold is a ``MissionConfig`` field (the controller's own are in ``ControlConfig``).
 """
 
 from __future__ import annotations
 
 import logging
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 from enum import Enum
+from typing import ClassVar
 
 import numpy as np
 
@@ -85,27 +89,34 @@ class Decision:
     reason: str | None = None
 
 
+@dataclass
+class LandingProgress:
+    """What one landing builds up. A new 'land' replaces it with a fresh one, so the landing starts from
+    nothing, as a fresh companion would."""
+
+    last_error: BoxError | None = None  # the last measurement of the pad
+    t_seen_s: float = -math.inf  # when the target was last measured
+    t_landed_s: float = math.inf  # first seen on the ground in LAND (moved on at each disarm retry)
+    land_commanded: bool = False  # LAND was sent: a link lost after it ends in DONE, not a new take-off
+    offboard_seen: bool = False  # the autopilot reported OFFBOARD since the start (leaving it then aborts)
+    retry_offboard_at_s: float = -math.inf  # a refused offboard start is retried from this time
+
+
+Handler = Callable[["Mission", VehicleView, Perception, float], Decision]
+
+
 class Mission:
+    """The state machine: ``phase``, the landing's ``progress`` and the controller; ``HANDLERS`` (at the end
+    of the class) maps each phase to the method that steps it."""
+
     def __init__(self, mission: MissionConfig, control: ControlConfig):
         self.cfg = mission
         self.controller = LandingController(control)
-        self.touchdown_range_m = control.touchdown_range_m
-        self.blind_final_max_height_m = control.blind_final_max_height_m
-        self.final_handover_height_m = control.final_handover_height_m
         self.phase = Phase.WAIT_LINK
         self.land_requested = mission.auto_land
         self._abort_requested = False
         self._t_phase = 0.0  # when the current phase began
-        self._reset_landing()
-
-    def _reset_landing(self) -> None:
-        """The state one landing builds up (a new 'land' starts from this, as a fresh companion would)."""
-        self._last_error: BoxError | None = None
-        self._t_seen = -math.inf  # last time the target was measured
-        self._t_landed = math.inf
-        self._land_commanded = False
-        self._offboard_seen = False
-        self._retry_offboard_at = -math.inf
+        self.progress = LandingProgress()
 
     # --- commands (from the queryable) -------------------------------------------------------------
 
@@ -120,7 +131,7 @@ class Mission:
             return "touching down"
         self.land_requested = True
         self._abort_requested = False
-        self._reset_landing()
+        self.progress = LandingProgress()
         if self.phase in OFFBOARD_PHASES:
             log.info("mission: %s -> hold (a new 'land' restarts the landing)", self.phase.value)
             self.phase = Phase.HOLD
@@ -134,7 +145,7 @@ class Mission:
         log.warning("mission: %s failed: %s", action.value, why)
         if action is Action.START_OFFBOARD:
             self._go(Phase.HOLD, t_s)
-            self._retry_offboard_at = t_s + 2.0
+            self.progress.retry_offboard_at_s = t_s + self.cfg.offboard_retry_s
 
     # --- the state machine -------------------------------------------------------------------------
 
@@ -145,9 +156,9 @@ class Mission:
             self._t_phase = t_s
 
     def step(self, v: VehicleView, p: Perception, dt_s: float) -> Decision:
-        dt_s = float(np.clip(dt_s, 1e-3, 1.0))
+        dt_s = float(np.clip(dt_s, self.cfg.min_step_s, self.cfg.max_step_s))
         if not v.connected:
-            self._offboard_seen = False
+            self.progress.offboard_seen = False
             self._go(Phase.WAIT_LINK, v.t_s)
             return Decision(self.phase, reason="MAVLink link lost")
         if self._abort_requested:
@@ -157,13 +168,12 @@ class Mission:
                 self._go(Phase.ABORTED, v.t_s)
                 return Decision(self.phase, (Action.STOP_OFFBOARD,), reason="abort requested")
         if self.phase in OFFBOARD_PHASES:
-            self._offboard_seen |= v.offboard
-            if self._offboard_seen and not v.offboard:
+            self.progress.offboard_seen |= v.offboard
+            if self.progress.offboard_seen and not v.offboard:
                 self.land_requested = False
                 self._go(Phase.ABORTED, v.t_s)
                 return Decision(self.phase, reason="the autopilot left offboard (pilot or failsafe)")
-        handler = getattr(self, f"_on_{self.phase.value}")
-        return handler(v, p, dt_s)
+        return self.HANDLERS[self.phase](self, v, p, dt_s)
 
     def _on_wait_link(self, v: VehicleView, p: Perception, dt_s: float) -> Decision:
         self._go(Phase.WAIT_HEALTH, v.t_s)
@@ -175,7 +185,7 @@ class Mission:
         if v.in_air and v.armed:
             self._go(Phase.HOLD, v.t_s)
             return Decision(self.phase)
-        if self._land_commanded:  # the link dropped during the landing and the vehicle is down now
+        if self.progress.land_commanded:  # the link dropped during the landing and the vehicle is down now
             self._go(Phase.DONE, v.t_s)
             return Decision(self.phase)
         if self.cfg.takeoff_if_on_ground:
@@ -184,17 +194,25 @@ class Mission:
         return Decision(self.phase, reason="on the ground")
 
     def _on_takeoff(self, v: VehicleView, p: Perception, dt_s: float) -> Decision:
-        if v.in_air and v.height_m is not None and v.height_m >= 0.9 * self.cfg.takeoff_height_m:
+        if (
+            v.in_air
+            and v.height_m is not None
+            and v.height_m >= self.cfg.takeoff_done_frac * self.cfg.takeoff_height_m
+        ):
             self._go(Phase.HOLD, v.t_s)
         return Decision(self.phase)
 
     def _on_hold(self, v: VehicleView, p: Perception, dt_s: float) -> Decision:
-        ready = self.land_requested and not p.camera_stale and elapsed_s(v.t_s, self._retry_offboard_at) >= 0
+        ready = (
+            self.land_requested
+            and not p.camera_stale
+            and elapsed_s(v.t_s, self.progress.retry_offboard_at_s) >= 0
+        )
         if not ready:
             return Decision(self.phase, reason="waiting for the camera" if self.land_requested else None)
         self.controller.reset()
-        self._last_error = None
-        self._offboard_seen = False
+        self.progress.last_error = None
+        self.progress.offboard_seen = False
         self._go(Phase.ACQUIRE, v.t_s)
         return Decision(self.phase, (Action.START_OFFBOARD,), self.controller.hold(dt_s))
 
@@ -210,8 +228,8 @@ class Mission:
             return None
         err = self.controller.box_error(t.box_xyxy_px, p.intrinsics, v.q_wxyz, v.height_m)
         if err is not None:
-            self._t_seen = v.t_s
-            self._last_error = err
+            self.progress.t_seen_s = v.t_s
+            self.progress.last_error = err
         return err
 
     def _camera_failsafe(self, v: VehicleView, p: Perception, dt_s: float) -> Decision | None:
@@ -234,7 +252,7 @@ class Mission:
         if err is not None:
             self._go(Phase.TRACK, v.t_s)
             return self._track(v, err, dt_s)
-        searching = elapsed_s(v.t_s, max(self._t_phase, self._t_seen)) >= self.cfg.acquire_hold_s
+        searching = elapsed_s(v.t_s, max(self._t_phase, self.progress.t_seen_s)) >= self.cfg.acquire_hold_s
         below_ceiling = v.height_m is None or v.height_m < self.cfg.max_search_height_m
         climb = self.cfg.search_climb_m_s if searching and below_ceiling else 0.0
         return Decision(
@@ -247,7 +265,7 @@ class Mission:
         err = self._measure(v, p)
         if err is not None:
             return self._track(v, err, dt_s)
-        if elapsed_s(v.t_s, self._t_seen) > self.cfg.lost_after_s:
+        if elapsed_s(v.t_s, self.progress.t_seen_s) > self.cfg.lost_after_s:
             if self._blind_final_ok(v):
                 self._go(Phase.FINAL, v.t_s)
                 d = self._on_final(v, p, dt_s)
@@ -260,21 +278,21 @@ class Mission:
 
     def _blind_final_ok(self, v: VehicleView) -> bool:
         """Lost near the ground while aligned: the detector gave up on a pad too big for it."""
-        last = self._last_error
+        last = self.progress.last_error
         return (
             last is not None
             and last.aligned
             and self.controller.pad_estimate_ned_m is not None
             and v.height_m is not None
-            and v.height_m <= self.blind_final_max_height_m
+            and v.height_m <= self.cfg.blind_final_max_height_m
         )
 
     def _track(self, v: VehicleView, err: BoxError, dt_s: float) -> Decision:
         cmd = self.controller.track(err, dt_s, v.pos_ned_m)  # also folds this fix into the pad estimate
         low = (
-            self.final_handover_height_m > 0
+            self.cfg.final_handover_height_m > 0
             and v.height_m is not None
-            and v.height_m <= self.final_handover_height_m
+            and v.height_m <= self.cfg.final_handover_height_m
             and self.controller.pad_estimate_ned_m is not None
         )
         if err.aligned and (err.overflow or low):
@@ -285,9 +303,9 @@ class Mission:
     def _on_final(
         self, v: VehicleView, p: Perception | None, dt_s: float, err: BoxError | None = None
     ) -> Decision:
-        if v.on_ground or (v.range_m is not None and v.range_m <= self.touchdown_range_m):
+        if v.on_ground or (v.range_m is not None and v.range_m <= self.cfg.touchdown_range_m):
             self._go(Phase.LAND, v.t_s)
-            self._land_commanded = True
+            self.progress.land_commanded = True
             return Decision(self.phase, (Action.LAND,), reason="touchdown")
         return Decision(
             self.phase, vel_ned_m_s=self.controller.final(dt_s, v.pos_ned_m, v.range_m), error=err
@@ -295,14 +313,14 @@ class Mission:
 
     def _on_land(self, v: VehicleView, p: Perception, dt_s: float) -> Decision:
         log.debug("land: t %.2f on_ground %s armed %s in_air %s", v.t_s, v.on_ground, v.armed, v.in_air)
-        if v.on_ground and self._t_landed == math.inf:
-            self._t_landed = v.t_s
+        if v.on_ground and self.progress.t_landed_s == math.inf:
+            self.progress.t_landed_s = v.t_s
         if v.on_ground and not v.armed:
             self.land_requested = False
             self._go(Phase.DONE, v.t_s)
             return Decision(self.phase)
-        if v.on_ground and elapsed_s(v.t_s, self._t_landed) >= self.cfg.landed_disarm_wait_s:
-            self._t_landed = v.t_s  # retry the disarm after another wait
+        if v.on_ground and elapsed_s(v.t_s, self.progress.t_landed_s) >= self.cfg.landed_disarm_wait_s:
+            self.progress.t_landed_s = v.t_s  # retry the disarm after another wait
             return Decision(self.phase, (Action.DISARM,), reason="still armed after landing")
         return Decision(self.phase)
 
@@ -311,3 +329,18 @@ class Mission:
             self._go(Phase.HOLD, v.t_s)  # (request_land has reset the landing's state)
             return self._on_hold(v, p, dt_s)
         return Decision(self.phase)
+
+    # The state machine, one handler per phase (each returns the step's decision; it may move on first).
+    HANDLERS: ClassVar[dict[Phase, Handler]] = {
+        Phase.WAIT_LINK: _on_wait_link,
+        Phase.WAIT_HEALTH: _on_wait_health,
+        Phase.TAKEOFF: _on_takeoff,
+        Phase.HOLD: _on_hold,
+        Phase.ACQUIRE: _on_acquire,
+        Phase.TRACK: _on_track,
+        Phase.FINAL: _on_final,
+        Phase.LAND: _on_land,
+        Phase.DONE: _on_done,
+        Phase.FAILSAFE_HOLD: _on_failsafe_hold,
+        Phase.ABORTED: _on_aborted,
+    }

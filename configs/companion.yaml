@@ -32,21 +32,25 @@ control:
   target_box_frac: 0.9
   handover_size_ratio: 0.9
   final_descent_speed_m_s: 1.0
-  touchdown_range_m: 0.6
   touchdown_speed_m_s: 0.5
   flare_range_m: 4.0
-  blind_final_max_height_m: 30.0  # lost this low while aligned: final descent on the last pad estimate
-  final_handover_height_m: 30.0   # aligned this low: final descent on the pad estimate (the detector is weak
-                                  # nearer: by day it fools itself below ~15 m, at night it loses the pad at ~25 m)
   pad_estimate_alpha: 0.3
 mission:
   auto_land: false
   takeoff_if_on_ground: true
   takeoff_height_m: 30.0
+  takeoff_done_frac: 0.9
+  offboard_retry_s: 2.0
   acquire_hold_s: 2.0
   search_climb_m_s: 1.0
   max_search_height_m: 120.0
   lost_after_s: 1.0
+  blind_final_max_height_m: 30.0  # lost this low while aligned: final descent on the last pad estimate
+  final_handover_height_m: 30.0   # aligned this low: final descent on the pad estimate (the detector is weak
+                                  # nearer: by day it fools itself below ~15 m, at night it loses the pad at ~25 m)
+  touchdown_range_m: 0.6
   landed_disarm_wait_s: 5.0
+  min_step_s: 0.001
+  max_step_s: 1.0
 status:
   rate_hz: 10.0

@@ -42,6 +42,10 @@ def mission(control: dict | None = None, **kw):
     return Mission(MissionConfig(**kw), ControlConfig(**(control or {})))
 
 
+def test_every_phase_has_a_handler():
+    assert set(Mission.HANDLERS) == set(Phase)
+
+
 def test_happy_path_from_hover_to_done():
     m = mission(auto_land=True)
     pos = np.array([6.0, -4.0, -40.0])
@@ -66,7 +70,7 @@ def test_happy_path_from_hover_to_done():
             assert d.vel_ned_m_s[2] > 0
             pos = pos + d.vel_ned_m_s * 0.1
         t += 0.1
-    assert d.actions == (Action.LAND,) and -pos[2] <= ControlConfig().touchdown_range_m + 0.1
+    assert d.actions == (Action.LAND,) and -pos[2] <= MissionConfig().touchdown_range_m + 0.1
     d = m.step(view(t, pos, on_ground=True, armed=False, in_air=False), NOTHING, 0.1)
     assert d.phase is Phase.DONE
 
@@ -150,7 +154,7 @@ def test_abort_and_pilot_takeover():
 
 
 def test_aligned_below_the_handover_height_descends_on_the_estimate_not_the_detector():
-    m = mission(control={"final_handover_height_m": 20.0})
+    m = mission(final_handover_height_m=20.0)
     high = np.array([0.5, 0.3, -28.0])
     in_track(m, high)
     assert m.step(view(0.3, high, offboard=True), seen(high), 0.1).phase is Phase.TRACK  # above: tracking
@@ -165,7 +169,7 @@ def test_aligned_below_the_handover_height_descends_on_the_estimate_not_the_dete
 
 
 def test_pad_lost_low_and_aligned_starts_the_final_descent_on_the_estimate():
-    m = mission(control={"final_handover_height_m": 0.0}, lost_after_s=1.0)
+    m = mission(final_handover_height_m=0.0, lost_after_s=1.0)
     pos = np.array([0.5, 0.3, -15.0])  # below blind_final_max_height_m, nearly over the pad
     in_track(m, pos)
     t = 0.3
