@@ -154,6 +154,10 @@ class CampaignConfig(FrozenConfig):
     out_dir: str = Field("out/campaign", min_length=1, description="logs, plots and report go here")
     first_instance: int = Field(0, ge=0, le=9, description="instance number of worker 0 (vtol/{N+1})")
     progress: bool = Field(True, description="show a live progress display")
+    order: Literal["highest_first", "index"] = Field(
+        "highest_first", description="the order trials are flown in: highest start first (a trial's length "
+        "grows with its height, so the workers finish together) or by index; results are merged by index",
+    )
     record: bool = Field(False, description="write each trial as a Foxglove MCAP (recording.mcap beside gcs.tlog)")
     start: StartConfig = StartConfig()
     scoring: ScoringConfig = ScoringConfig()

@@ -39,16 +39,14 @@ class _PairActor:
         self.tw = TrialWorker(cfg, worker, Path(out_dir), model, threading.Event())
 
     def run(self, start: TrialStart) -> tuple[TrialResult | None, int, list[dict[str, Any]]]:
+        import ray
+
         res = self.tw.run(start)
-        return res, self.tw.start_failures, self.tw.startups
+        node = ray.get_runtime_context().get_node_id()
+        return res, self.tw.start_failures, [{**s, "ray_node": node} for s in self.tw.startups]
 
     def probe(self) -> dict[str, Any]:
         return self.tw.probe()
-
-    def node(self) -> str:
-        import socket
-
-        return f"{socket.gethostname()} pid {__import__('os').getpid()}"
 
     def close(self) -> None:
         self.tw.close()

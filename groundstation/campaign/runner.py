@@ -140,11 +140,12 @@ def _stop_all(st: CampaignState, threads: list[threading.Thread], done: queue.Qu
             st.results[res.index] = res
 
 
-def schedule(starts: list[TrialStart], done: set[int]) -> list[TrialStart]:
-    """The trials still to fly, highest start first: a trial's length grows with its height (descent is
-    speed-limited), so the long ones go first and the pairs finish together instead of one flying the
-    last long trial alone. Results are merged by index, so the order changes no result."""
-    return sorted((s for s in starts if s.index not in done), key=lambda s: (s.start_ned_m[2], s.index))
+def schedule(starts: list[TrialStart], done: set[int], order: str = "highest_first") -> list[TrialStart]:
+    """The trials still to fly, by default highest start first: a trial's length grows with its height
+    (descent is speed-limited), so the long ones go first and the pairs finish together instead of one
+    flying the last long trial alone. Results are merged by index, so the order changes no result."""
+    todo = [s for s in starts if s.index not in done]
+    return sorted(todo, key=lambda s: (s.start_ned_m[2], s.index)) if order == "highest_first" else todo
 
 
 def run_campaign(
@@ -172,7 +173,7 @@ def run_campaign(
         st.results, st.wall_before_s = dict(earlier.results), earlier.wall_time_s
         log.info("resuming %s: %d of %d trials done", report_path, len(st.results), cfg.trials)
     write_report(report_path, st.report(complete=False))
-    starts = schedule(trial_starts(cfg.seed, cfg.trials, cfg.start), set(st.results))
+    starts = schedule(trial_starts(cfg.seed, cfg.trials, cfg.start), set(st.results), cfg.order)
     old_term = signal.signal(signal.SIGTERM, _raise_interrupt) if _is_main_thread() else None
     try:
         if executor == "ray":

@@ -16,6 +16,9 @@ WALL_FIELDS = {
     "worker",
     "extreme_start_confidence",
     "child_start_retries",
+    "startups",
+    "startup_wall_s",
+    "workers_setting",
 }
 
 

@@ -166,7 +166,7 @@ def _wait_phase(zenoh_port: int, phases: set[str], timeout_s: float) -> str | No
 def test_killed_companion_fails_its_trial_and_ctrl_c_leaves_a_partial_report(tmp_path):
     """Kill the companion mid-descent in trial 0: failed with a reason, the pair restarts and trial 1
     runs; SIGINT during trial 2 stops everything and leaves a valid partial report."""
-    c = Campaign(_cmd(tmp_path, trials=3, workers=1, extra=["probe.enabled=false"]))
+    c = Campaign(_cmd(tmp_path, trials=3, workers=1, extra=["probe.enabled=false", "order=index"]))
     report = tmp_path / "report.json"
     try:
         deadline = time.monotonic() + 150
