@@ -8,7 +8,9 @@ zenoh_port: null
 start_ned_m: [10.0, 0.0, -30.0]
 yaw_deg: 0.0
 trials: 1                    # landings in a row; each one takes off again from where the last landed
-starts: null                 # or a box like configs/campaign.yaml's starts: each trial's start drawn (seed)
+starts: null                 # or a box like configs/campaign.yaml's start: each trial's start drawn (seed);
+                             # --start-box S draws from that box scaled by S
+max_consecutive_failures: 3  # stop the run cleanly after this many failed trials in a row
 pad_offset_ned_m: [0.0, 0.0, 0.0]
 condition: day
 seed: 0
@@ -17,6 +19,18 @@ companion_config: null
 land_timeout_s: 150.0
 ready_timeout_s: 180.0
 command_timeout_s: 5.0
+readiness:                   # before each arming, as a ground station does (groundstation/external/ready.py)
+  timeout_s: 60.0            # bound of the wait for readiness and of the retries (--ready-timeout-s)
+  heartbeat_timeout_s: 3.0
+  position_timeout_s: 2.0    # PX4 streams local/global position only while its estimate is valid
+  require_companion: true    # the companion's status must say its MAVLink link is up
+  rest_s: 1.0                # at rest (ON_GROUND) this long before the ground is read
+  rest_speed_m_s: 0.2
+  retry_initial_s: 0.5       # TEMPORARILY_REJECTED: retried after 0.5, 1, 2, 4, 4 ... s
+  retry_max_s: 4.0
+  baro_rate_hz: 4.0          # ALTITUDE (barometer) asked at this rate: the vertical score
+  baro_rest_s: 1.5           # barometer averaged this long at rest after each landing
+  statustext_window_s: 5.0   # the autopilot's STATUSTEXT this long before a refusal goes into its error
 positioning:
   takeoff_height_m: 5.0      # then fly to the start point in offboard position control
   setpoint_rate_hz: 10.0

@@ -34,6 +34,8 @@ log = logging.getLogger(__name__)
 
 PX4_TAKEOFF_MODE = (4 << 16) | (2 << 24)
 ALTITUDE_MSG_ID = 141
+PX4_OFFBOARD_MODE = PX4_OFFBOARD[0] << 16
+MODE_WATCH_S = 2.0  # a mode not taken after this long is asked for again
 PX4_HOLD_MODE = (PX4_HOLD[0] << 16) | (PX4_HOLD[1] << 24)  # custom_mode of AUTO.LOITER
 
 
@@ -76,9 +78,10 @@ def take_off(
     with_retry("take-off", lambda: link.takeoff(st.home_amsl_m + cfg.takeoff_height_m), ready, deadline, stop)
     log.info("take-off to %.1f m above the ground (local z %.2f m at rest)", cfg.takeoff_height_m, ground.z_m)
 
-    def climbed() -> bool:
+    def climbed() -> bool:  # and the take-off mode has ended (PX4 then holds): no race with OFFBOARD
         s = link.state()
-        return s is not None and ground.z_m - s.pos_ned_m[2] >= 0.8 * cfg.takeoff_height_m
+        high = s is not None and ground.z_m - s.pos_ned_m[2] >= 0.8 * cfg.takeoff_height_m
+        return high and s.custom_mode != PX4_TAKEOFF_MODE
 
     _wait(climbed, cfg.timeout_s, "the take-off height", stop)
     return ground
@@ -129,11 +132,20 @@ def fly_to(
             "offboard", lambda: link.set_mode(PX4_OFFBOARD), ready, time.monotonic() + ready.timeout_s, stop
         )
         settled_since: list[float] = []
+        off_mode_since: list[float] = []
 
         def settled() -> bool:
             s = link.state()
             if s is None:
                 return False
+            if s.custom_mode != PX4_OFFBOARD_MODE:  # left (or never took) OFFBOARD: ask again after a while
+                off_mode_since[:] = off_mode_since or [time.monotonic()]
+                if time.monotonic() - off_mode_since[0] > MODE_WATCH_S:
+                    log.warning("not in OFFBOARD (custom mode 0x%x): asking again", s.custom_mode)
+                    link.set_mode(PX4_OFFBOARD)
+                    off_mode_since.clear()
+            else:
+                off_mode_since.clear()
             near = math.dist(s.pos_ned_m, target_ned_m) <= cfg.arrive_tol_m
             slow = float(np.linalg.norm(s.vel_ned_m_s)) <= cfg.settle_speed_m_s
             if not (near and slow):
