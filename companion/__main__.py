@@ -78,7 +78,7 @@ def main(argv: list[str] | None = None) -> int:
     try:
         d = cfg.detector
         detector = load_detector(
-            d.model_path, {"num_threads": d.num_threads, "conf_threshold": d.min_confidence}
+            d.model_path, {"num_threads": d.num_threads, "conf_threshold": d.min_confidence}, d.runtime
         )
     except (FileNotFoundError, ValueError) as exc:
         raise UsageError("--model", str(cfg.detector.model_path), "a loadable detector", why=one_line(exc)) from None

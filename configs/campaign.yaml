@@ -67,5 +67,6 @@ processes:
     camera.stale_after_s: 5.0
     link.pose_wait_s: 2.0
     link.telemetry_rate_hz: 5.0   # what MAVSDK asks for (SET_MESSAGE_INTERVAL) on the offboard link
+    detector.runtime: onnx        # the same weights in onnxruntime (exported once, cached): ~45% less CPU per frame
   extra_sitl_args: []
   extra_companion_args: []

@@ -19,7 +19,9 @@ from companion.perception.detector import ENSEMBLE_MANIFEST, Detector, EnsembleD
 log = logging.getLogger(__name__)
 
 
-def load_detector(path: str | Path, overrides: dict | None = None) -> Detector | EnsembleDetector:
+def load_detector(
+    path: str | Path, overrides: dict | None = None, runtime: str = "torch"
+) -> Detector | EnsembleDetector:
     """A checkpoint file -> :class:`Detector`; an ensemble directory -> :class:`EnsembleDetector`.
 
     ``overrides`` change inference fields of the stored config (e.g. ``{"conf_threshold": 0.1}``);
@@ -27,10 +29,17 @@ def load_detector(path: str | Path, overrides: dict | None = None) -> Detector |
     from the config (process-wide: the companion runs one detector; training code never calls this).
     """
     p = Path(path)
+    if runtime not in ("torch", "onnx"):
+        raise ValueError(f"runtime must be 'torch' or 'onnx', got {runtime!r}")
+    if runtime == "onnx" and p.suffix == ".pt":
+        from companion.perception.onnx_runtime import cached_onnx
+
+        p = cached_onnx(p)
     if p.suffix == ".onnx":
         from companion.perception.onnx_runtime import load_onnx_detector  # onnxruntime only when asked for
 
-        det = load_onnx_detector(p)
+        threads = (overrides or {}).get("num_threads")
+        det = load_onnx_detector(p, num_threads=threads)
         return det.with_config(**overrides) if overrides else det
     if p.is_dir():
         manifest = p / ENSEMBLE_MANIFEST

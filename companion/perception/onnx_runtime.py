@@ -7,7 +7,9 @@ rebuilds the same thresholds and input size. Decoding and NMS stay in Python, sh
 
 from __future__ import annotations
 
+import hashlib
 import json
+import os
 import warnings
 from pathlib import Path
 
@@ -63,7 +65,26 @@ class OnnxDetector(Detector):
         return torch.from_numpy(raw)
 
 
-def load_onnx_detector(path: str | Path) -> OnnxDetector:
+def cached_onnx(checkpoint: str | Path, cache_dir: str | Path | None = None) -> Path:
+    """The ONNX export of a checkpoint, made once and kept under the cache keyed by the file's sha256
+    (written to a temporary name and renamed, so pairs starting together never read half a file)."""
+    src = Path(checkpoint)
+    if not src.is_file():
+        raise FileNotFoundError(f"checkpoint not found: {src}")
+    digest = hashlib.sha256(src.read_bytes()).hexdigest()
+    root = Path(cache_dir) if cache_dir else Path(os.environ.get("VTOL_CACHE_DIR", Path.home() / ".cache" / "vtol-landing"))
+    out = root / "onnx" / f"{digest}.onnx"
+    if not out.is_file():
+        out.parent.mkdir(parents=True, exist_ok=True)
+        tmp = out.with_name(f".{out.name}.{os.getpid()}.tmp")
+        export_onnx(src, tmp)
+        os.replace(tmp, out)
+    return out
+
+
+def load_onnx_detector(path: str | Path, num_threads: int | None = None) -> OnnxDetector:
+    """An exported model in onnxruntime, on ``num_threads`` threads (default: the stored config's),
+    with its thread pool not spinning between frames (a spinning pool burns a core the SITL needs)."""
     import onnxruntime as ort
 
     p = Path(path)
@@ -75,6 +96,8 @@ def load_onnx_detector(path: str | Path) -> OnnxDetector:
     if "detector_config" not in meta:
         raise ValueError(f"{p}: no 'detector_config' metadata (not exported by export_onnx)")
     cfg = DetectorConfig.model_validate(json.loads(meta["detector_config"]))
-    opts.intra_op_num_threads = cfg.num_threads
+    opts.intra_op_num_threads = num_threads or cfg.num_threads
+    opts.inter_op_num_threads = 1
+    opts.add_session_config_entry("session.intra_op.allow_spinning", "0")
     session = ort.InferenceSession(str(p), opts, providers=["CPUExecutionProvider"])
     return OnnxDetector(session, cfg, {"weights_sha256": meta.get("weights_sha256")})

@@ -132,7 +132,10 @@ class ProcessConfig(FrozenConfig):
         "loopback skip the JPEG codec both ways (the JPEG contract stays for realtime and other producers)",
     )
     lockstep_companion_overrides: dict[str, Any] = Field(
-        default_factory=lambda: {"camera.stale_after_s": 5.0, "link.pose_wait_s": 2.0, "link.telemetry_rate_hz": 5.0},
+        default_factory=lambda: {
+            "camera.stale_after_s": 5.0, "link.pose_wait_s": 2.0, "link.telemetry_rate_hz": 5.0,
+            "detector.runtime": "onnx",
+        },
         description="dotted fields merged into the companion config for campaigns: in lockstep the sim "
         "waits for the companion, so the wall-clock timeouts meant for a real camera only add noise",
     )

@@ -127,3 +127,26 @@ def test_low_light_lift_lets_the_day_model_find_the_pad_at_night(detector):
             ious = [box_iou_np(np.array(x.box_xyxy_px), np.array(frame.pad_box_px))[0, 0] for x in d.detect(frame.image_bgr)]
             found[name] += max(ious, default=0.0) >= 0.4
     assert found["off"] == 0 and found["lift"] >= 3, found
+
+
+def test_onnx_runtime_of_a_checkpoint_is_exported_once_and_matches_torch(tmp_path, monkeypatch, detector, tiles):
+    """``runtime="onnx"`` on a .pt: exported into the cache under the file's sha256 (once: a second load
+    reuses the file), run by onnxruntime with the companion's thread count, same detections as torch."""
+    from companion.perception.onnx_runtime import OnnxDetector
+
+    monkeypatch.setenv("VTOL_CACHE_DIR", str(tmp_path))
+    det = load_detector(SHIPPED, {"num_threads": 1, "conf_threshold": 0.2}, runtime="onnx")
+    assert isinstance(det, OnnxDetector) and det.cfg.conf_threshold == 0.2
+    (cached,) = (tmp_path / "onnx").glob("*.onnx")
+    mtime = cached.stat().st_mtime_ns
+    load_detector(SHIPPED, runtime="onnx")
+    assert cached.stat().st_mtime_ns == mtime and len(list((tmp_path / "onnx").iterdir())) == 1
+    ref = detector.with_config(conf_threshold=0.2)
+    for img, _, _ in tiles[0][:3] + tiles[1][:1]:
+        a, b = ref.detect(img), det.detect(img)
+        assert len(a) == len(b)
+        for da, db in zip(a, b, strict=True):
+            np.testing.assert_allclose(da.box_xyxy_px, db.box_xyxy_px, atol=1e-2)
+            assert da.confidence == pytest.approx(db.confidence, abs=1e-4)
+    with pytest.raises(ValueError, match="runtime"):
+        load_detector(SHIPPED, runtime="tensorrt")
