@@ -15,7 +15,7 @@ from typing import Any
 import numpy as np
 
 from bo_service.config import StudyConfig
-from bo_service.journal import JournalContents, Study
+from bo_service.journal import BaselineRecord, EvalRecord, JournalContents, Study
 from bo_service.objectives import (
     condition_observation,
     observation_from_record,
@@ -38,10 +38,10 @@ def best_record(cfg: StudyConfig, contents: JournalContents) -> dict[str, Any] |
     opt = fit_gp(cfg, obs, derived_seed(cfg.seed, ANALYSIS_SEED_KEY))
     mean, std = predict(opt, [o.params for o in obs])
     i = int(np.argmax(mean))
-    return {**records[i], "posterior_mean": float(mean[i]), "posterior_std": float(std[i])}
+    return {**records[i].encode(), "posterior_mean": float(mean[i]), "posterior_std": float(std[i])}
 
 
-def _condition_rows(cfg: StudyConfig, record: dict[str, Any] | None) -> dict[str, dict[str, Any]]:
+def _condition_rows(record: EvalRecord | BaselineRecord | None) -> dict[str, dict[str, Any]]:
     if record is None:
         return {}
     rows = {}
@@ -78,32 +78,28 @@ def status(study: Study) -> dict[str, Any]:
             "objective": best["objective"],
             "posterior_mean": best["posterior_mean"],
             "posterior_std": best["posterior_std"],
-            "model": best.get("model"),
-            "conditions": _condition_rows(cfg, best),
+            "model": best["model"],
+            "conditions": _condition_rows(contents.evals[best["index"]]),
         },
         "best_observed": None
         if raw_best is None
         else {
-            "index": raw_best["index"],
-            "params": raw_best["params"],
-            "objective": raw_best["objective"],
+            "index": raw_best.index,
+            "params": raw_best.params,
+            "objective": raw_best.objective,
         },
         "baseline": None
         if contents.baseline is None
         else {
-            "objective": contents.baseline["objective"],
-            "conditions": _condition_rows(cfg, contents.baseline),
+            "objective": contents.baseline.objective,
+            "conditions": _condition_rows(contents.baseline),
         },
-        "stops": contents.stops,
+        "stops": [s.encode() for s in contents.stops],
         "skipped_lines": [{"line": n, "reason": why} for n, why in contents.bad_lines],
         "duplicates_ignored": contents.duplicates,
-        "job_time_s_mean": _mean([r["timings"]["job_s"] for r in contents.evals.values()]),
+        "job_time_s_mean": _mean([r.timings["job_s"] for r in contents.evals.values()]),
         "suggest_time_s_mean": _mean(
-            [
-                r["suggestion"]["suggest_s"]
-                for r in contents.evals.values()
-                if r["suggestion"]["source"] == "ucb"
-            ]
+            [r.suggestion["suggest_s"] for r in contents.evals.values() if r.suggestion["source"] == "ucb"]
         ),
     }
 
@@ -157,9 +153,10 @@ def robust_region(cfg: StudyConfig, grid: dict[str, Any]) -> dict[str, Any]:
 
 def comparison_table(cfg: StudyConfig, contents: JournalContents) -> list[dict[str, Any]]:
     """Baseline vs best, per condition: k/n, rate and 95% Wilson interval."""
-    best = _condition_rows(cfg, best_record(cfg, contents))
-    base = _condition_rows(cfg, contents.baseline)
-    return [{"condition": c, "baseline": base.get(c), "best": best.get(c)} for c in cfg.conditions]
+    best = best_record(cfg, contents)
+    best_rows = _condition_rows(None if best is None else contents.evals[best["index"]])
+    base = _condition_rows(contents.baseline)
+    return [{"condition": c, "baseline": base.get(c), "best": best_rows.get(c)} for c in cfg.conditions]
 
 
 def format_table(rows: list[dict[str, Any]]) -> str:

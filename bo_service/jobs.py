@@ -1,7 +1,8 @@
 """One evaluation job as plain data in, a journal record out, so any executor (thread, Ray) can run it.
 
-``run_job(settings, job)`` takes the study settings as JSON and a ``Job`` as JSON and returns the body of
-the ``eval`` (or ``baseline``) record; the caller adds the suggestion info and journals it.
+``run_job(settings, job)`` takes the study settings as JSON and a ``Job`` as JSON and returns the encoded
+``EvalRecord`` (or ``BaselineRecord``) as plain JSON, which crosses any executor; the caller decodes it,
+adds the suggestion info and journals it.
 """
 
 from __future__ import annotations
@@ -12,6 +13,7 @@ from pathlib import Path
 from typing import Any
 
 from bo_service.config import ObjectiveKind, settings_from_json
+from bo_service.journal import BaselineRecord, EvalRecord
 from bo_service.landing import landing_job
 from bo_service.objectives import aggregate, synthetic_job
 
@@ -38,7 +40,7 @@ class Job:
 
 
 def run_job(settings: dict[str, Any], job_json: dict[str, Any]) -> dict[str, Any]:
-    """Evaluate one job; returns the record body (type, index, params, objective, conditions, ...)."""
+    """Evaluate one job; returns its journal record, encoded (``journal.EvalRecord.encode``)."""
     cfg = settings_from_json(settings, "job settings")
     job = Job(**job_json)
     t0 = time.perf_counter()
@@ -48,8 +50,7 @@ def run_job(settings: dict[str, Any], job_json: dict[str, Any]) -> dict[str, Any
         results = synthetic_job(cfg, params, job.key)
     else:
         results, extra = landing_job(cfg, job.params, Path(job.job_dir))
-    record: dict[str, Any] = {
-        "type": "baseline" if job.is_baseline else "eval",
+    body = {
         "params": job.params
         if job.params is not None
         else (dict(cfg.baseline_params) if cfg.objective is ObjectiveKind.SYNTHETIC else None),
@@ -64,6 +65,5 @@ def run_job(settings: dict[str, Any], job_json: dict[str, Any]) -> dict[str, Any
         },
         "job_dir": job.job_dir,
     }
-    if not job.is_baseline:
-        record["index"] = job.index
-    return record
+    record = BaselineRecord(**body) if job.is_baseline else EvalRecord(**body, index=job.index)
+    return record.encode()

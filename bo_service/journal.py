@@ -6,9 +6,9 @@ Layout of a study directory::
     journal.jsonl   one JSON object per line, appended with a single O_APPEND write + fsync
     jobs/NNNN/      a job's own outputs (landing: train and campaign reports), reused on rerun
 
-Record types (``"type"``): ``start`` (a job was launched: index, params), ``eval`` (a finished
-evaluation: index, params, objective, per-condition results, model path, timings, suggestion info),
-``baseline`` (the base model's per-condition results) and ``stop`` (a stopping rule fired).
+Records are frozen dataclasses, one per ``"type"`` (``StartRecord``, ``EvalRecord``, ``BaselineRecord``,
+``StopRecord``), each with ``encode()`` to the JSON object of its line and ``decode_record`` back; fields a
+record lacks take their defaults, so every journal written so far still reads.
 
 Crash model: a record is either wholly in the file or not at all as long as the single ``write`` of
 its line completes; a SIGKILL between launching and journalling a job loses only that job (it is
@@ -18,12 +18,13 @@ skipped, and fenced off with a newline before the next append so it can never me
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import logging
 import os
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, ClassVar
 
 from bo_service.config import StudyConfig, settings_from_json, settings_to_json
 from msgs.config import ConfigError
@@ -39,14 +40,94 @@ class JournalError(RuntimeError):
     """A journal that cannot be used at all (not a study, unreadable)."""
 
 
+class _Record:
+    """One journal line: ``encode`` gives its JSON object (``type`` first, then the fields in order)."""
+
+    TYPE: ClassVar[str]
+
+    def encode(self) -> dict[str, Any]:
+        return {"type": self.TYPE, **{f.name: getattr(self, f.name) for f in dataclasses.fields(self)}}
+
+
+@dataclass(frozen=True, kw_only=True)
+class StartRecord(_Record):
+    """Evaluation ``index`` was launched at ``params`` (a start without an eval: running, or lost)."""
+
+    TYPE: ClassVar[str] = "start"
+    index: int
+    params: dict[str, float]
+    t_unix: float | None = None
+
+
+@dataclass(frozen=True, kw_only=True)
+class EvalRecord(_Record):
+    """A finished evaluation. ``conditions``: condition -> ``objectives.ConditionResult.to_json()``;
+    ``timings``: job_s, train_s, train_reused, campaigns_s; ``suggestion``: ``Suggestion.to_json()``."""
+
+    TYPE: ClassVar[str] = "eval"
+    params: dict[str, float]
+    objective: float  # the aggregated success rate
+    conditions: dict[str, dict[str, Any]] = field(default_factory=dict)
+    model: str | None = None  # the trained checkpoint (landing objective)
+    timings: dict[str, Any] = field(default_factory=dict)
+    job_dir: str | None = None
+    index: int
+    suggestion: dict[str, Any] | None = None
+    t_unix: float | None = None
+
+
+@dataclass(frozen=True, kw_only=True)
+class BaselineRecord(_Record):
+    """The base model (or ``baseline_params``) evaluated under every condition; fields as ``EvalRecord``."""
+
+    TYPE: ClassVar[str] = "baseline"
+    params: dict[str, float] | None
+    objective: float
+    conditions: dict[str, dict[str, Any]] = field(default_factory=dict)
+    model: str | None = None
+    timings: dict[str, Any] = field(default_factory=dict)
+    job_dir: str | None = None
+    t_unix: float | None = None
+
+
+@dataclass(frozen=True, kw_only=True)
+class StopRecord(_Record):
+    """A run stopped: the rule (``study.StopReason`` value) and the evaluations in the journal then."""
+
+    TYPE: ClassVar[str] = "stop"
+    reason: str
+    evaluations: int
+    t_unix: float | None = None
+
+
+JournalRecord = StartRecord | EvalRecord | BaselineRecord | StopRecord
+RECORD_TYPES: dict[str, type[JournalRecord]] = {
+    c.TYPE: c for c in (StartRecord, EvalRecord, BaselineRecord, StopRecord)
+}
+
+
+def decode_record(obj: Any) -> JournalRecord:
+    """The record a line's JSON object holds; ``ValueError`` says why it is not one."""
+    if not isinstance(obj, dict) or obj.get("type") not in RECORD_TYPES:
+        raise ValueError(f"not a journal record (object with type {'|'.join(RECORD_TYPES)})")
+    cls = RECORD_TYPES[obj["type"]]
+    known = {f.name for f in dataclasses.fields(cls)}
+    if "index" in known and not isinstance(obj.get("index"), int):
+        raise ValueError(f"{obj['type']} record without an integer 'index'")
+    try:
+        return cls(**{k: v for k, v in obj.items() if k in known})
+    except TypeError as exc:  # a required field is missing
+        raise ValueError(f"{obj['type']} record: {exc}") from None
+
+
 @dataclass
 class JournalContents:
     """What a journal holds after skipping bad lines: evaluations by index, the baseline, problems."""
 
-    evals: dict[int, dict[str, Any]] = field(default_factory=dict)
-    starts: dict[int, dict[str, Any]] = field(default_factory=dict)
-    baseline: dict[str, Any] | None = None
-    stops: list[dict[str, Any]] = field(default_factory=list)
+    evals: dict[int, EvalRecord] = field(default_factory=dict)
+    starts: dict[int, StartRecord] = field(default_factory=dict)
+    baseline: BaselineRecord | None = None
+    stops: list[StopRecord] = field(default_factory=list)
     bad_lines: list[tuple[int, str]] = field(default_factory=list)  # (1-based line number, reason)
     duplicates: list[int] = field(default_factory=list)
 
@@ -55,7 +136,7 @@ class JournalContents:
         """Jobs launched but not journalled as finished (running now, or lost to a crash)."""
         return sorted(set(self.starts) - set(self.evals))
 
-    def ordered_evals(self) -> list[dict[str, Any]]:
+    def ordered_evals(self) -> list[EvalRecord]:
         return [self.evals[i] for i in sorted(self.evals)]
 
 
@@ -82,16 +163,15 @@ def write_json_atomic(path: Path, obj: Any) -> None:
     _fsync_dir(path.parent)
 
 
-def _parse_line(raw: bytes) -> tuple[dict[str, Any] | None, str]:
+def _parse_line(raw: bytes) -> tuple[JournalRecord | None, str]:
     try:
-        rec = json.loads(raw)
+        obj = json.loads(raw)
     except (UnicodeDecodeError, json.JSONDecodeError) as exc:
         return None, f"not valid JSON ({exc.__class__.__name__}: {exc})"
-    if not isinstance(rec, dict) or rec.get("type") not in ("start", "eval", "baseline", "stop"):
-        return None, "not a journal record (object with type start|eval|baseline|stop)"
-    if rec["type"] in ("start", "eval") and not isinstance(rec.get("index"), int):
-        return None, f"{rec['type']} record without an integer 'index'"
-    return rec, ""
+    try:
+        return decode_record(obj), ""
+    except ValueError as exc:
+        return None, str(exc)
 
 
 class Study:
@@ -135,9 +215,9 @@ class Study:
     def update_settings(self, cfg: StudyConfig) -> None:
         write_json_atomic(self.settings_path, settings_to_json(cfg))
 
-    def append(self, record: dict[str, Any]) -> None:
+    def append(self, record: JournalRecord) -> None:
         """Append one record durably: one ``write`` of the whole line, then fsync."""
-        line = json.dumps(record, allow_nan=False, separators=(",", ":")).encode() + b"\n"
+        line = json.dumps(record.encode(), allow_nan=False, separators=(",", ":")).encode() + b"\n"
         fd = os.open(self.journal_path, os.O_WRONLY | os.O_APPEND | os.O_CREAT, 0o644)
         try:
             size = os.fstat(fd).st_size
@@ -168,18 +248,17 @@ class Study:
                 log.warning("%s line %d skipped: %s", self.journal_path, lineno, why)
                 out.bad_lines.append((lineno, why))
                 continue
-            kind = rec["type"]
-            if kind == "eval":
-                if rec["index"] in out.evals:
+            if isinstance(rec, EvalRecord):
+                if rec.index in out.evals:
                     log.warning(
-                        "%s line %d: duplicate evaluation %d ignored", self.journal_path, lineno, rec["index"]
+                        "%s line %d: duplicate evaluation %d ignored", self.journal_path, lineno, rec.index
                     )
-                    out.duplicates.append(rec["index"])
+                    out.duplicates.append(rec.index)
                     continue
-                out.evals[rec["index"]] = rec
-            elif kind == "start":
-                out.starts[rec["index"]] = rec
-            elif kind == "baseline":
+                out.evals[rec.index] = rec
+            elif isinstance(rec, StartRecord):
+                out.starts[rec.index] = rec
+            elif isinstance(rec, BaselineRecord):
                 out.baseline = rec
             else:
                 out.stops.append(rec)

@@ -17,6 +17,7 @@ from typing import Any
 import numpy as np
 
 from bo_service.config import Aggregate, ObjectiveKind, StudyConfig, SyntheticNoise
+from bo_service.journal import BaselineRecord, EvalRecord
 from bo_service.optimiser import Observation
 from groundstation.campaign.scoring import wilson_interval as campaign_wilson
 
@@ -84,24 +85,24 @@ def observation_noise_var(cfg: StudyConfig, results: Mapping[str, ConditionResul
     return max(var, cfg.gp.noise_var_min)
 
 
-def results_from_record(record: Mapping[str, Any]) -> dict[str, ConditionResult]:
-    return {c: ConditionResult.from_json(r) for c, r in record["conditions"].items()}
+def results_from_record(record: EvalRecord | BaselineRecord) -> dict[str, ConditionResult]:
+    return {c: ConditionResult.from_json(r) for c, r in record.conditions.items()}
 
 
-def observation_from_record(cfg: StudyConfig, record: Mapping[str, Any]) -> Observation:
+def observation_from_record(cfg: StudyConfig, record: EvalRecord) -> Observation:
     results = results_from_record(record)
     return Observation(
-        params={k: float(v) for k, v in record["params"].items()},
+        params={k: float(v) for k, v in record.params.items()},
         value=aggregate(cfg, results),
         noise_var=observation_noise_var(cfg, results),
     )
 
 
-def condition_observation(cfg: StudyConfig, record: Mapping[str, Any], condition: str) -> Observation:
+def condition_observation(cfg: StudyConfig, record: EvalRecord, condition: str) -> Observation:
     """One condition's success rate at a record's point, for the per-condition posterior plots."""
     result = results_from_record(record)[condition]
     noise = cfg.gp.noise_var_min if _noise_free(cfg) else max(binomial_var(result), cfg.gp.noise_var_min)
-    return Observation({k: float(v) for k, v in record["params"].items()}, result.success_rate, noise)
+    return Observation({k: float(v) for k, v in record.params.items()}, result.success_rate, noise)
 
 
 def synthetic_rate(cfg: StudyConfig, params: Mapping[str, float], condition: str) -> float:

@@ -3,7 +3,8 @@
 Resume exactness is by construction rather than by saving RNG state: suggestion ``i`` uses a fresh
 ``bayes_opt.BayesianOptimization`` seeded from ``(seed, i)``, with every observation of an earlier
 batch registered in index order. So a study rebuilt from its journal makes exactly the suggestion the
-uninterrupted run made, whatever the crash history; the cost is one GP fit per suggestion (tens of ms).
+uninterrupted run made, whatever the crash history; the cost is one GP fit per suggestion (tens of ms),
+which also gives the kriging-believer value of the suggestion for the rest of its batch.
 
 Batches: the first ``init_points`` indices are seeded random points; after that, indices are grouped in
 batches of ``workers``. Every suggestion of a batch sees only the observations from before the batch,
@@ -113,22 +114,25 @@ def _register(cfg: StudyConfig, opt: BayesianOptimization, observations: Sequenc
         opt.register(params=dict(o.params), target=float(o.value))
 
 
+# sklearn clips a round-off negative posterior variance to 0 and says so; that is the one warning we
+# silence (the GP fits run inside bayes_opt, which handles their warnings itself).
+_NEGATIVE_VARIANCE = "Predicted variances smaller than 0"
+
+
 def fit_gp(cfg: StudyConfig, observations: Sequence[Observation], rng_seed: int) -> BayesianOptimization:
     """An optimiser with ``observations`` registered and its GP fitted (for prediction)."""
     if not observations:
         raise ValueError("cannot fit a GP to zero observations")
     opt = _make_optimizer(cfg, rng_seed)
     _register(cfg, opt, observations)
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        opt.predict(dict(observations[0].params), fit_gp=True)
+    opt.predict(dict(observations[0].params), fit_gp=True)
     return opt
 
 
 def predict(opt: BayesianOptimization, points: Sequence[dict[str, float]]) -> tuple[np.ndarray, np.ndarray]:
     """Posterior mean and standard deviation (latent function, noise excluded) at ``points``."""
     with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
+        warnings.filterwarnings("ignore", message=_NEGATIVE_VARIANCE, category=UserWarning)
         mean, std = opt.predict(list(points), return_std=True, fit_gp=False)
     return np.asarray(mean, dtype=float), np.asarray(std, dtype=float)
 
@@ -142,17 +146,16 @@ def _random_point(cfg: StudyConfig, index: int) -> Suggestion:
     return Suggestion(index, _as_floats(opt.random_sample(1)[0]), SuggestionSource.RANDOM)
 
 
-def _ucb_point(cfg: StudyConfig, index: int, observations: Sequence[Observation]) -> Suggestion:
+def _ucb_point(cfg: StudyConfig, index: int, observations: Sequence[Observation]) -> tuple[Suggestion, float]:
+    """The UCB suggestion at ``index`` and the posterior mean there (one GP fit, inside ``suggest``)."""
     t0 = time.perf_counter()
     opt = _make_optimizer(cfg, derived_seed(cfg.seed, index))
     _register(cfg, opt, observations)
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        params = _as_floats(opt.suggest())
+    params = _as_floats(opt.suggest())
     mean_obs, _ = predict(opt, [o.params for o in observations])
     mean_x, std_x = predict(opt, [params])
     acq_max = float(mean_x[0] + cfg.kappa * std_x[0])
-    return Suggestion(
+    suggestion = Suggestion(
         index,
         params,
         SuggestionSource.UCB,
@@ -160,6 +163,7 @@ def _ucb_point(cfg: StudyConfig, index: int, observations: Sequence[Observation]
         acq_gain=acq_max - float(np.max(mean_obs)),
         suggest_s=time.perf_counter() - t0,
     )
+    return suggestion, float(mean_x[0])
 
 
 def plan_batch(cfg: StudyConfig, start: int, observations: Sequence[Observation]) -> list[Suggestion]:
@@ -176,10 +180,7 @@ def plan_batch(cfg: StudyConfig, start: int, observations: Sequence[Observation]
     believed = list(observations)
     typical_var = float(np.mean([o.noise_var for o in observations]))
     for i in indices:
-        s = _ucb_point(cfg, i, believed)
+        s, mean = _ucb_point(cfg, i, believed)
         plan.append(s)
-        if i != indices[-1]:
-            opt = fit_gp(cfg, believed, derived_seed(cfg.seed, i))
-            mean, _ = predict(opt, [s.params])
-            believed.append(Observation(s.params, float(mean[0]), typical_var))
+        believed.append(Observation(s.params, mean, typical_var))  # kriging believer for the next
     return plan

@@ -29,9 +29,9 @@ def _observed(cfg: StudyConfig, contents: JournalContents, condition: str | None
     xn, yn = list(cfg.bounds)[:2]
     xs, ys, vs = [], [], []
     for r in contents.ordered_evals():
-        xs.append(r["params"][xn])
-        ys.append(r["params"][yn])
-        vs.append(r["objective"] if condition is None else results_from_record(r)[condition].success_rate)
+        xs.append(r.params[xn])
+        ys.append(r.params[yn])
+        vs.append(r.objective if condition is None else results_from_record(r)[condition].success_rate)
     return xs, ys, vs
 
 

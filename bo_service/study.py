@@ -5,14 +5,16 @@ not yet evaluated, re-plan that batch from the observations before it (``optimis
 plan of a half-finished batch is the one the crashed run made, because it is a pure function of the
 journal), run the missing jobs and journal each as it finishes.
 
-Stopping rules, checked before each batch: an evaluation reached ``stop.success_threshold``; the budget
-(``init_points + iterations``) is spent; ``max_wall_time_s`` of this invocation has passed; the batch's
-first UCB suggestion gains less than ``stop.acq_gain_eps`` over the best posterior mean (for UCB the
-raw maximum is never near zero, so "max acquisition < eps" is read as this optimistic improvement).
+Stopping rules, all in ``StudyRunner.next_batch``, checked before each batch in this order: an evaluation
+reached ``stop.success_threshold``; ``max_wall_time_s`` of this invocation has passed; the budget
+(``init_points + iterations``) is spent; the batch's first UCB suggestion gains less than
+``stop.acq_gain_eps`` over the best posterior mean (for UCB the raw maximum is never near zero, so
+"max acquisition < eps" is read as this optimistic improvement).
 """
 
 from __future__ import annotations
 
+import dataclasses
 import enum
 import logging
 import time
@@ -24,7 +26,7 @@ from typing import Any
 from bo_service.config import StudyConfig, load_study_config, reconcile
 from bo_service.executors import Executor, make_executor
 from bo_service.jobs import Job
-from bo_service.journal import Study
+from bo_service.journal import EvalRecord, StartRecord, StopRecord, Study, decode_record
 from bo_service.landing import JobError
 from bo_service.objectives import observation_from_record
 from bo_service.optimiser import Observation, Suggestion, SuggestionSource, batch_indices, plan_batch
@@ -75,9 +77,7 @@ def _next_batch(cfg: StudyConfig, evals: Mapping[int, Any]) -> int | None:
     return None
 
 
-def observations_before(
-    cfg: StudyConfig, evals: Mapping[int, dict[str, Any]], start: int
-) -> list[Observation]:
+def observations_before(cfg: StudyConfig, evals: Mapping[int, EvalRecord], start: int) -> list[Observation]:
     return [observation_from_record(cfg, evals[i]) for i in sorted(evals) if i < start]
 
 
@@ -96,45 +96,57 @@ class StudyRunner:
         for _job, record, error in self.executor.run([self._job(None, None)]):
             if error is not None:
                 raise JobError(f"baseline job failed: {error}") from error
-            record["t_unix"] = time.time()
-            self.study.append(record)
+            self.study.append(dataclasses.replace(decode_record(record), t_unix=time.time()))
 
-    def _stop_rule(self, evals: Mapping[int, dict[str, Any]], t0: float) -> StopReason | None:
+    def next_batch(self, evals: Mapping[int, EvalRecord], t0: float) -> StopReason | list[Suggestion]:
+        """The stopping rules, in order (see the module doc), else the plan of the next batch."""
         threshold = self.cfg.stop.success_threshold
         if any(observation_from_record(self.cfg, r).value >= threshold for r in evals.values()):
             return StopReason.SUCCESS_THRESHOLD
         if self.cfg.max_wall_time_s is not None and time.monotonic() - t0 > self.cfg.max_wall_time_s:
             return StopReason.WALL_TIME
-        return None
+        start = _next_batch(self.cfg, evals)
+        if start is None:
+            return StopReason.BUDGET
+        plan = plan_batch(self.cfg, start, observations_before(self.cfg, evals, start))
+        first = plan[0]
+        if first.source is SuggestionSource.UCB and first.acq_gain < self.cfg.stop.acq_gain_eps:
+            log.info(
+                "stop: UCB gain %.4g < eps %.4g at evaluation %d",
+                first.acq_gain,
+                self.cfg.stop.acq_gain_eps,
+                first.index,
+            )
+            return StopReason.ACQ_BELOW_EPS
+        return plan
 
-    def run_batch(self, plan: list[Suggestion], evals: dict[int, dict[str, Any]]) -> None:
+    def run_batch(self, plan: list[Suggestion], evals: dict[int, EvalRecord]) -> None:
         for s in plan:
-            if s.index in evals and evals[s.index]["params"] != s.params:
+            if s.index in evals and evals[s.index].params != s.params:
                 log.warning(
                     "evaluation %d: journal params %s differ from the re-planned %s (kept the journal's)",
                     s.index,
-                    evals[s.index]["params"],
+                    evals[s.index].params,
                     s.params,
                 )
         todo = [s for s in plan if s.index not in evals]
         by_index = {s.index: s for s in todo}
         for s in todo:
-            self.study.append({"type": "start", "index": s.index, "params": s.params, "t_unix": time.time()})
+            self.study.append(StartRecord(index=s.index, params=s.params, t_unix=time.time()))
         errors = []
         for job, record, error in self.executor.run([self._job(s.index, s.params) for s in todo]):
             if error is not None:
                 log.error("evaluation %d failed: %s", job.index, error)
                 errors.append(f"evaluation {job.index}: {error}")
                 continue
-            record["suggestion"] = by_index[job.index].to_json()
-            record["t_unix"] = time.time()
-            self.study.append(record)
-            evals[job.index] = record
+            rec = dataclasses.replace(
+                decode_record(record), suggestion=by_index[job.index].to_json(), t_unix=time.time()
+            )
+            self.study.append(rec)
+            evals[job.index] = rec
             self.new_evaluations += 1
             best = max(observation_from_record(self.cfg, r).value for r in evals.values())
-            log.info(
-                "evaluation %d %s -> %.3f (best %.3f)", job.index, _fmt(job.params), record["objective"], best
-            )
+            log.info("evaluation %d %s -> %.3f (best %.3f)", job.index, _fmt(job.params), rec.objective, best)
         if errors:
             raise JobError("; ".join(errors))
 
@@ -145,22 +157,9 @@ class StudyRunner:
             self.run_baseline()
         evals = dict(contents.evals)
         while True:
-            reason = self._stop_rule(evals, t0)
-            start = _next_batch(self.cfg, evals)
-            if reason is None and start is None:
-                reason = StopReason.BUDGET
-            if reason is not None:
-                return reason
-            plan = plan_batch(self.cfg, start, observations_before(self.cfg, evals, start))
-            first = plan[0]
-            if first.source is SuggestionSource.UCB and first.acq_gain < self.cfg.stop.acq_gain_eps:
-                log.info(
-                    "stop: UCB gain %.4g < eps %.4g at evaluation %d",
-                    first.acq_gain,
-                    self.cfg.stop.acq_gain_eps,
-                    first.index,
-                )
-                return StopReason.ACQ_BELOW_EPS
+            plan = self.next_batch(evals, t0)
+            if isinstance(plan, StopReason):
+                return plan
             self.run_batch(plan, evals)
 
 
@@ -180,7 +179,7 @@ def run_study(
     contents = study.read()
     last = contents.stops[-1] if contents.stops else None
     n = len(contents.evals)
-    if last is None or last.get("reason") != reason.value or last.get("evaluations") != n:
-        study.append({"type": "stop", "reason": reason.value, "evaluations": n, "t_unix": time.time()})
+    if last is None or last.reason != reason.value or last.evaluations != n:
+        study.append(StopRecord(reason=reason.value, evaluations=n, t_unix=time.time()))
     log.info("stopped (%s) after %d evaluations, %d new", reason.value, n, runner.new_evaluations)
     return RunOutcome(reason, n, runner.new_evaluations, skipped)

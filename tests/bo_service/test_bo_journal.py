@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 
 import pytest
@@ -9,7 +10,7 @@ from conftest import journal_records
 
 from bo_service.analysis import status
 from bo_service.config import load_study_config
-from bo_service.journal import Study
+from bo_service.journal import EvalRecord, StartRecord, StopRecord, Study, decode_record
 from bo_service.study import open_study
 from msgs.config import ConfigError
 
@@ -20,18 +21,18 @@ def _study(tmp_path, **over):
     return study
 
 
-def _eval(i: int) -> dict:
-    return {"type": "eval", "index": i, "params": {"scale": 0.1 * i, "brightness": 0.5}, "objective": 0.5}
+def _eval(i: int) -> EvalRecord:
+    return EvalRecord(index=i, params={"scale": 0.1 * i, "brightness": 0.5}, objective=0.5)
 
 
 def test_append_and_read_back_in_index_order(tmp_path):
     study = _study(tmp_path)
     for i in (2, 0, 1):
-        study.append({"type": "start", "index": i, "params": {}})
+        study.append(StartRecord(index=i, params={}))
         study.append(_eval(i))
-    study.append({"type": "start", "index": 3, "params": {}})
+    study.append(StartRecord(index=3, params={}))
     got = study.read()
-    assert [r["index"] for r in got.ordered_evals()] == [0, 1, 2]
+    assert [r.index for r in got.ordered_evals()] == [0, 1, 2]
     assert got.in_flight == [3]
     assert got.bad_lines == [] and got.duplicates == []
 
@@ -39,7 +40,7 @@ def test_append_and_read_back_in_index_order(tmp_path):
 def test_torn_last_line_is_reported_skipped_and_fenced(tmp_path):
     study = _study(tmp_path)
     study.append(_eval(0))
-    line = json.dumps(_eval(1))
+    line = json.dumps(_eval(1).encode())
     with open(study.journal_path, "a") as fh:
         fh.write(line[: len(line) // 2])  # what a power cut in mid-write leaves
     got = study.read()
@@ -56,11 +57,19 @@ def test_foreign_lines_and_duplicates_are_skipped(tmp_path):
     study.append(_eval(0))
     with open(study.journal_path, "a") as fh:
         fh.write('[1, 2, 3]\n{"type": "eval", "index": "zero"}\n{"type": "party"}\n')
-    study.append({**_eval(0), "objective": 0.9})
+    study.append(dataclasses.replace(_eval(0), objective=0.9))
     got = study.read()
-    assert got.evals[0]["objective"] == 0.5  # the first record of an index wins
+    assert got.evals[0].objective == 0.5  # the first record of an index wins
     assert got.duplicates == [0]
     assert [n for n, _ in got.bad_lines] == [2, 3, 4]
+
+
+def test_records_round_trip_and_old_lines_read():
+    rec = dataclasses.replace(_eval(3), conditions={"day": {"successes": 7, "trials": 10}}, t_unix=1.5)
+    assert decode_record(json.loads(json.dumps(rec.encode()))) == rec
+    line = '{"type":"stop","reason":"budget","evaluations":4,"t_unix":2.0}'  # as journals have always held
+    assert decode_record(json.loads(line)) == StopRecord(reason="budget", evaluations=4, t_unix=2.0)
+    assert json.dumps(decode_record(json.loads(line)).encode(), separators=(",", ":")) == line
 
 
 def test_resume_refuses_settings_that_change_suggestions(tmp_path):
