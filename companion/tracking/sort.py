@@ -74,8 +74,11 @@ def associate(
 class KalmanBoxTrack:
     """A constant-velocity Kalman filter on ``[u, v, s, r, du, dv, ds]`` (one step = one frame).
 
-    Noise values are SORT's: the measurement trusts centre less than nothing else, area velocity is
-    nearly unobserved at birth, so its initial variance is large.
+    Noise values are SORT's but for one: the measurement noise R trusts the box centre (variance 1)
+    more than its area and aspect (10); the velocities are unobserved at birth, so their initial
+    variance P is large (1e4, the rest 10); the process noise Q is 1 on u, v, s, 1e-2 on du, dv and
+    1e-4 on ds, as in SORT, but 1e-2 on the aspect ratio r where SORT has 1, so the aspect is held
+    nearly constant.
     """
 
     _F = np.eye(7) + np.eye(7, k=4)  # u, v, s += du, dv, ds
@@ -162,15 +165,12 @@ class Sort:
         self._tracks: list[KalmanBoxTrack] = []
         self._confirmed_ids: set[int] = set()
         self._next_id = 1
-        self.frame_count = 0
 
     def reset(self) -> None:
         self._tracks.clear()
         self._confirmed_ids.clear()
-        self.frame_count = 0
 
     def update(self, detections: list[tuple[Box, float, float | None]]) -> list[Track]:
-        self.frame_count += 1
         preds = np.array([t.predict() for t in self._tracks]).reshape(-1, 4)
         finite = np.all(np.isfinite(preds), axis=1)
         self._tracks = [t for t, ok in zip(self._tracks, finite, strict=True) if ok]
