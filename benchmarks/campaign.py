@@ -45,7 +45,7 @@ STAGES = {
     "mavsdk_mavlink": "companion loop rest (asyncio, MAVSDK callbacks, setpoints), MAVSDK threads, SITL MAVLink rx, heartbeats and telemetry",
     "physics": "SITL loop: advance_observe (JAX) and XLA threads",
     "autopilot": "SITL loop: autopilot, truth, frame hand-off, sim control, loop rest",
-    "ground_station": "ground station: trial loops, truth monitor, .tlog, report (all its threads)",
+    "ground_station": "ground station: trial loops, truth monitor, .tlog recorder, Zenoh (its main thread's imports, reports and plots count as start-up)",
 }
 
 
@@ -149,8 +149,10 @@ def budget(threads: dict[tuple[str, str], float], sitl: list[dict], comp: list[d
         "detector": detect + vision_rest, "tracking_control": track, "mavsdk_mavlink": mav, "physics": physics,
         "autopilot": loop_stages["autopilot"] + loop_stages["truth"] + loop_stages["frame"]
         + loop_stages["sim_control"] + sitl_loop_rest,
-        "ground_station": role_total["groundstation"],
+        # its main thread imports, pins the model, writes reports and draws the plots: fixed per campaign
+        "ground_station": role_total["groundstation"] - t[("groundstation", "gs-main")],
     }  # fmt: skip
+    startup["groundstation"] = t[("groundstation", "gs-main")]
     accounted = sum(out.values()) + sum(startup.values())
     out["other"] = max(0.0, sum(threads.values()) - accounted)
     return {**out, **{f"startup_{k}": v for k, v in startup.items()}}

@@ -3,7 +3,9 @@
 A thread-based renderer still stalls the 200 Hz loop for tens of milliseconds (numpy/OpenCV work that
 keeps the GIL), so the SITL runs the renderer (interface 2, ``sitl.camera.Camera``) in a ``spawn``ed
 child (no fork after JAX started its threads) and talks to it over a pipe: a pose in, the encoded frame,
-its header and the true pad box out. Publishing stays in the parent (one Zenoh session per process).
+its header and the true pad box out. Raw ``bgr8`` frames (what lockstep campaigns send) travel through a
+shared-memory buffer instead, so only the header is pickled. Publishing stays in the parent (one Zenoh
+session per process).
 """
 
 from __future__ import annotations
@@ -15,6 +17,8 @@ import os
 import signal
 import time
 from dataclasses import dataclass
+from multiprocessing import resource_tracker, shared_memory
+from pathlib import Path
 
 from msgs.profiling import StageClock, name_os_thread
 
@@ -53,8 +57,34 @@ def _serve(conn, spec: RenderSpec) -> None:
         conn.send(("error", f"{type(exc).__name__}: {exc}"))
         return
     stages = StageClock()
-    conn.send(("ready", {"rate_hz": cam.rate_hz, "pad_ned_m": [float(x) for x in cam.pad_ned_m],
-                         "startup_cpu_s": time.process_time()}))  # fmt: skip
+    shm = _frame_buffer(cam) if cam.cfg.encoding == "bgr8" else None
+    try:
+        conn.send(("ready", {"rate_hz": cam.rate_hz, "pad_ned_m": [float(x) for x in cam.pad_ned_m],
+                             "startup_cpu_s": time.process_time(), "frame_buffer": shm.name if shm else None}))  # fmt: skip
+        _loop(conn, cam, stages, shm)
+    finally:
+        if shm is not None:
+            shm.close()
+            with contextlib.suppress(FileNotFoundError):
+                shm.unlink()
+
+
+SHM_PREFIX = "vtol_cam_"  # + the renderer's pid: raw frames for its SITL, one frame at a time
+
+
+def _frame_buffer(cam) -> shared_memory.SharedMemory:
+    """A shared buffer for one raw frame (the SITL reads it before asking for the next), after removing
+    any left by renderers that were killed (their pid is gone)."""
+    for stale in Path("/dev/shm").glob(f"{SHM_PREFIX}*") if Path("/dev/shm").is_dir() else ():
+        pid = stale.name[len(SHM_PREFIX) :]
+        if pid.isdigit() and not Path(f"/proc/{pid}").exists():
+            with contextlib.suppress(OSError):
+                stale.unlink()
+    size = cam.cfg.width_px * cam.cfg.height_px * 3
+    return shared_memory.SharedMemory(name=f"{SHM_PREFIX}{os.getpid()}", create=True, size=size)
+
+
+def _loop(conn, cam, stages: StageClock, shm: shared_memory.SharedMemory | None) -> None:
     while True:
         try:
             msg = conn.recv()
@@ -74,7 +104,11 @@ def _serve(conn, spec: RenderSpec) -> None:
                 with stages.stage("encode"):
                     payload, header = cam.encode(frame, seq, int(round(t_s * 1e6)))
                 with stages.stage("send"):
-                    conn.send(("frame", (payload, header.encode(), frame.pad_box_px)))
+                    if shm is not None:  # raw pixels through shared memory, only the header through the pipe
+                        shm.buf[: len(payload)] = payload
+                        conn.send(("frame_shm", (len(payload), header.encode(), frame.pad_box_px)))
+                    else:
+                        conn.send(("frame", (payload, header.encode(), frame.pad_box_px)))
             elif op == "stats":
                 conn.send(("ok", stages.snapshot()))
         except Exception as exc:  # a bad request must not kill the renderer; the parent logs it
@@ -93,6 +127,7 @@ class RenderProcess:
         self._start_timeout_s = start_timeout_s
         self.rate_hz = 0.0
         self.pad_ned_m = (0.0, 0.0, 0.0)
+        self._shm: shared_memory.SharedMemory | None = None
 
     def wait_ready(self) -> RenderProcess:
         """Block until the child has built its world (start it early, wait late: both take seconds)."""
@@ -112,6 +147,10 @@ class RenderProcess:
         self.rate_hz = float(info["rate_hz"])
         self.startup_cpu_s = float(info.get("startup_cpu_s", 0.0))
         self.pad_ned_m = tuple(info["pad_ned_m"])
+        if info.get("frame_buffer"):
+            self._shm = shared_memory.SharedMemory(name=info["frame_buffer"])
+            # the child owns and removes it: this side only reads (3.11 would otherwise unlink it at exit)
+            resource_tracker.unregister(self._shm._name, "shared_memory")  # noqa: SLF001
         return self
 
     def _ask(self, msg: tuple):
@@ -119,6 +158,10 @@ class RenderProcess:
         kind, value = self._conn.recv()
         if kind == "error":
             raise ValueError(value)
+        if kind == "frame_shm":  # read the pixels now: the child writes the next frame over them
+            n, header, box = value
+            assert self._shm is not None
+            return bytes(self._shm.buf[:n]), header, box
         return value
 
     def set_condition(self, name: str, seed: int) -> None:
@@ -136,6 +179,9 @@ class RenderProcess:
                           list(map(float, vel)), list(map(float, omega))))  # fmt: skip
 
     def close(self) -> None:
+        if self._shm is not None:
+            self._shm.close()
+            self._shm = None
         with contextlib.suppress(OSError):
             self._conn.send(("stop",))
         self._proc.join(timeout=3.0)
