@@ -87,6 +87,13 @@ def print_summary(report: dict[str, Any], report_path: Path, out_dir: Path | Non
         f"speedup {report['speedup']:.1f}x; confidence at {conf.get('start_ned_m', '-')}: "
         f"{_fmt(conf.get('max'))}"
     )
+    ups = report.get("startups") or []
+    if ups:
+        walls = [u["wall_s"] for u in ups]
+        con.print(
+            f"{report.get('workers', len(ups))} pair(s); start-up paid once per pair start ({len(ups)} starts): "
+            f"{min(walls):.1f}-{max(walls):.1f} s wall each, {report.get('startup_wall_s', sum(walls)):.1f} s in all"
+        )
     out = report_path.parent if out_dir is None else out_dir
     for name, rel in report.get("plots", {}).items():
         con.print(f"plot {name}: {out / rel}")
