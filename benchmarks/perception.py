@@ -25,8 +25,9 @@ sys.path[0] = str(Path(__file__).resolve().parents[1])
 import numpy as np  # noqa: E402
 import torch  # noqa: E402
 
-from companion.perception import HelipadNet, load_detector  # noqa: E402
+from companion.perception import Detector, HelipadNet, load_detector  # noqa: E402
 from companion.perception.model import cell_centres, flatten_outputs  # noqa: E402
+from companion.perception.tiled import TiledDetector  # noqa: E402
 from groundstation.dataset.synth import generate_tile  # noqa: E402
 from groundstation.perception.augment import augment, sample_rng  # noqa: E402
 from groundstation.perception.data import load_split  # noqa: E402
@@ -97,6 +98,7 @@ def main() -> int:
     load_1min = os.getloadavg()[0]
     p50_1, p99_1, cpu_1 = latency_ms(det, 1)
     p50, p99, cpu_2 = latency_ms(det, 2)
+    search_p50, search_p99, search_cpu = latency_ms(TiledDetector(det, 2), 2) if isinstance(det, Detector) else (0, 0, 0)
     ensure_synth(Path(args.data), DEFAULT_N_TILES, 0)
     tcfg = load_train_config()
     val = load_split(args.data, "val", det.cfg.input_size_px)
@@ -112,11 +114,15 @@ def main() -> int:
            "speedup_2_vs_1_thread": p50_1 / p50, "cpu_ms_per_frame_1thread": cpu_1,
            "cpu_ms_per_frame_2threads": cpu_2, "load_average_1min_at_start": load_1min, "cpu_count": os.cpu_count(), "latency_target_ms": LATENCY_TARGET_MS,
            "p50_over_target": p50 / LATENCY_TARGET_MS, "train_images_per_s_1thread": ips,
+           "search_2x2_latency_ms_p50_2threads": search_p50, "search_2x2_latency_ms_p99_2threads": search_p99,
+           "search_2x2_cpu_ms_per_frame_2threads": search_cpu, "search_2x2_over_tracking_p50": search_p50 / p50,
            "synthetic_val": {**acc, "n_images": len(val)}, "sitl_frames": sitl}
     print(f"latency p50 {p50:.1f} ms / p99 {p99:.1f} ms (2 threads); 1-thread baseline p50 {p50_1:.1f} ms "
           f"-> x{p50_1 / p50:.2f}; target {LATENCY_TARGET_MS:.0f} ms -> {p50 / LATENCY_TARGET_MS:.2f} of it")
     print(f"CPU time per frame: {cpu_1:.1f} ms (1 thread), {cpu_2:.1f} ms (2 threads, summed); "
           f"load average {load_1min:.1f} on {os.cpu_count()} cores when started")
+    print(f"search step (whole frame + 2x2 crops, one batch of 5): p50 {search_p50:.1f} ms / p99 {search_p99:.1f} ms "
+          f"(2 threads) = x{search_p50 / p50:.2f} the tracking detector; {1000 / max(search_p50, 1e-9):.0f} frames/s")
     print(f"training {ips:.1f} images/s (1 thread, input {det.cfg.input_size_px} px)")
     print(f"synthetic val ({len(val)} images): mAP50 {acc['map50']:.3f}  mAP50-95 {acc['map50_95']:.3f}  "
           f"P {acc['precision']:.3f}  R {acc['recall']:.3f}")

@@ -34,7 +34,12 @@ def evaluate_model(
 
 
 def evaluate_sitl(
-    model: str, conditions: str, frames_per_band: int, seed: int, world_seed: int | None
+    model: str,
+    conditions: str,
+    frames_per_band: int,
+    seed: int,
+    world_seed: int | None,
+    search_tiles: int = 1,
 ) -> dict:
     """Score SITL frames per condition and band (see sitl_frames) and print the recall, precision and
     confidence tables; returns the report's ``sitl_frames`` and ``world_seed``."""
@@ -42,9 +47,15 @@ def evaluate_sitl(
     from sitl.world import load_world_config
 
     conds = [c.strip() for c in conditions.split(",") if c.strip()]
-    sitl = evaluate_on_sitl_frames(load_detector(model), conds, frames_per_band, seed, world_seed=world_seed)
+    det = load_detector(model)
+    if search_tiles > 1:
+        from companion.perception.tiled import TiledDetector
+
+        det = TiledDetector(det, search_tiles)
+    sitl = evaluate_on_sitl_frames(det, conds, frames_per_band, seed, world_seed=world_seed)
     layout = load_world_config().seed if world_seed is None else world_seed
-    print(f"SITL frames, town layout {layout}, {frames_per_band} frames per band, seed {seed}")
+    tiled = f", search tiling {search_tiles}x{search_tiles} + whole frame" if search_tiles > 1 else ""
+    print(f"SITL frames, town layout {layout}, {frames_per_band} frames per band, seed {seed}{tiled}")
     for key in ("recall", "precision", "false_per_frame", "mean_confidence"):
         print(format_table(sitl, key, probe=key == "mean_confidence") + "\n")
     return {
@@ -52,6 +63,7 @@ def evaluate_sitl(
         "world_seed": layout,
         "sitl_seed": seed,
         "sitl_frames_per_band": frames_per_band,
+        "search_tiles": search_tiles,
     }
 
 
@@ -71,6 +83,12 @@ def main(argv: list[str]) -> int:
     p.add_argument(
         "--plot", default=None, help="recall-vs-altitude figure (default: beside --report, .recall.png)"
     )
+    p.add_argument(
+        "--search-tiles",
+        type=int,
+        default=1,
+        help="SITL frames: N > 1 adds N x N overlapping crops to the whole frame (the acquisition search step)",
+    )
     p.add_argument("--split", default="val", choices=("train", "val"))
     p.add_argument("--report", default=None, help="write the metrics JSON here")
     p.add_argument("--config", default=str(DEFAULT_TRAIN_CONFIG), help="training config (thresholds)")
@@ -83,7 +101,9 @@ def main(argv: list[str]) -> int:
         report = evaluate_model(args.model, args.data, args.split, args.config)
         print(" ".join(f"{k}={report[k]:.4f}" for k in METRIC_KEYS))
     if args.sitl is not None:
-        report |= evaluate_sitl(args.model, args.sitl, args.sitl_frames_per_band, args.seed, args.world_seed)
+        report |= evaluate_sitl(
+            args.model, args.sitl, args.sitl_frames_per_band, args.seed, args.world_seed, args.search_tiles
+        )
         plot = args.plot or (str(Path(args.report).with_suffix(".recall.png")) if args.report else None)
         if plot:
             plot_sitl_recall(

@@ -1,0 +1,85 @@
+"""Test-time tiling: the search step while nothing is tracked, when the pad may be only a few pixels wide.
+
+A 448-px frame shrunk to the 192-px network input shows a 20 m pad seen from 120 m at about 16 px.
+:class:`TiledDetector` runs the network once on the whole frame and once on each of ``tiles x tiles``
+overlapping crops (each resized to the input, so about 1.75x magnified for 2 x 2 on 448 px), all in one
+batch, maps the crops' boxes back, drops those cut by a crop's inner edge (the whole frame or a
+neighbouring crop sees that object whole) and merges everything with NMS. It costs one forward pass
+per crop more (batched: 5 images for 2 x 2); the companion would use it only while acquiring.
+"""
+
+from __future__ import annotations
+
+import cv2
+import numpy as np
+
+from companion.perception.boxes import nms
+from companion.perception.detector import Detection, Detector
+
+EDGE_MARGIN_PX = 2.0  # a box this close to a crop's inner edge is taken as cut by it
+
+
+def crop_windows(width: int, height: int, tiles: int, overlap: float) -> list[tuple[int, int, int, int]]:
+    """(x0, y0, x1, y1) of ``tiles x tiles`` square-ish crops overlapping by ``overlap`` of their side."""
+    tw = int(round(width / (tiles - (tiles - 1) * overlap)))
+    th = int(round(height / (tiles - (tiles - 1) * overlap)))
+    xs = np.linspace(0, width - tw, tiles).round().astype(int)
+    ys = np.linspace(0, height - th, tiles).round().astype(int)
+    return [(int(x), int(y), int(x) + tw, int(y) + th) for y in ys for x in xs]
+
+
+class TiledDetector:
+    """``raw_candidates``/``detect`` of a :class:`Detector` over the whole frame plus overlapping crops."""
+
+    def __init__(self, detector: Detector, tiles: int = 2, overlap: float = 0.25) -> None:
+        if tiles < 2:
+            raise ValueError(f"tiles must be >= 2 (1 is the plain detector), got {tiles}")
+        if not 0.0 <= overlap < 1.0:
+            raise ValueError(f"overlap must lie in [0, 1), got {overlap}")
+        self.detector = detector
+        self.cfg = detector.cfg
+        self.tiles = tiles
+        self.overlap = overlap
+        self._no_lift = detector.with_config(low_light_below=0.0)  # the frame is lifted once, as a whole
+
+    def raw_candidates(
+        self, image_bgr: np.ndarray, conf_threshold: float | None = None
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Merged boxes (K,4) in the frame's pixels and scores (K,), best first."""
+        s = self.cfg.input_size_px
+        h, w = image_bgr.shape[:2]
+        lifted = self.detector.low_light(image_bgr)
+        windows = [(0, 0, w, h), *crop_windows(w, h, self.tiles, self.overlap)]
+        batch = np.stack(
+            [
+                cv2.resize(lifted[y0:y1, x0:x1], (s, s), interpolation=cv2.INTER_AREA)
+                for x0, y0, x1, y1 in windows
+            ]
+        )
+        boxes, scores = [], []
+        for k, ((x0, y0, x1, y1), (b, sc)) in enumerate(
+            zip(windows, self._no_lift.raw_candidates_batch(batch, conf_threshold), strict=True)
+        ):
+            b = b * np.array([(x1 - x0) / s, (y1 - y0) / s] * 2) + np.array(
+                [x0, y0, x0, y0], dtype=np.float64
+            )
+            if k:  # a crop: drop boxes cut by one of its inner edges
+                cut = np.zeros(len(b), dtype=bool)
+                if x0 > 0:
+                    cut |= b[:, 0] <= x0 + EDGE_MARGIN_PX
+                if y0 > 0:
+                    cut |= b[:, 1] <= y0 + EDGE_MARGIN_PX
+                if x1 < w:
+                    cut |= b[:, 2] >= x1 - EDGE_MARGIN_PX
+                if y1 < h:
+                    cut |= b[:, 3] >= y1 - EDGE_MARGIN_PX
+                b, sc = b[~cut], sc[~cut]
+            boxes.append(b)
+            scores.append(sc)
+        all_b, all_s = np.concatenate(boxes).reshape(-1, 4), np.concatenate(scores)
+        keep = nms(all_b, all_s, self.cfg.nms_iou, self.cfg.max_detections)
+        return all_b[keep], all_s[keep]
+
+    def detect(self, image_bgr: np.ndarray) -> list[Detection]:
+        boxes, scores = self.raw_candidates(image_bgr)
+        return [Detection(tuple(float(v) for v in b), float(s)) for b, s in zip(boxes, scores, strict=True)]

@@ -1,0 +1,52 @@
+"""Test-time tiling (the acquisition search step): crops cover the frame, boxes come back in the frame's
+pixels, and an object seen whole and in crops is reported once."""
+
+import numpy as np
+import pytest
+
+from companion.perception import load_detector
+from companion.perception.boxes import box_iou_np
+from companion.perception.tiled import TiledDetector, crop_windows
+from groundstation.dataset.synth import generate_tile
+
+UNSEEN_SEED = 991
+
+
+@pytest.fixture(scope="module")
+def detector():
+    return load_detector("models/helipad.pt")
+
+
+def test_crop_windows_cover_the_frame_with_the_overlap():
+    wins = crop_windows(448, 448, 2, 0.25)
+    assert len(wins) == 4
+    covered = np.zeros((448, 448), bool)
+    for x0, y0, x1, y1 in wins:
+        assert x1 - x0 == 256 and y1 - y0 == 256
+        covered[y0:y1, x0:x1] = True
+    assert covered.all()
+    assert wins[0][2] - wins[1][0] == 64  # 25 % of the crop's side
+    assert len(crop_windows(640, 480, 3, 0.2)) == 9
+
+
+def test_tiled_search_finds_the_pads_the_whole_frame_finds_once_each(detector):
+    tiled = TiledDetector(detector, 2)
+    found = 0
+    for i in range(12):
+        img, truth, _ = generate_tile(UNSEEN_SEED, i)
+        if len(truth) != 1:
+            continue
+        boxes, scores = tiled.raw_candidates(img)
+        assert np.all(scores >= detector.cfg.conf_threshold)
+        assert np.all(boxes[:, [0, 2]] <= 640) and np.all(boxes[:, [1, 3]] <= 640) and np.all(boxes >= 0)
+        ious = box_iou_np(boxes, truth)[:, 0]
+        found += bool((ious >= 0.5).any())
+        assert (ious >= 0.5).sum() <= 1  # one box per pad after the merge
+    assert found >= 5
+
+
+def test_bad_tiling_is_refused(detector):
+    with pytest.raises(ValueError, match="tiles"):
+        TiledDetector(detector, 1)
+    with pytest.raises(ValueError, match="overlap"):
+        TiledDetector(detector, 2, overlap=1.0)
