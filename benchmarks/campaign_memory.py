@@ -60,7 +60,8 @@ def main() -> int:
                "--set", "processes.no_camera=true", "--set", "trial.timeout_sim_s=1", "--set", "probe.enabled=false",
                "--set", "start.height_min_m=10", "--set", "start.height_max_m=12"]  # fmt: skip
         t0 = time.monotonic()
-        proc = subprocess.Popen(cmd, cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+        errlog = (out / "stderr.log").open("w")  # a file, not a pipe: nobody reads a pipe until the end
+        proc = subprocess.Popen(cmd, cwd=ROOT, stdout=subprocess.DEVNULL, stderr=errlog, text=True)
         samples: list[tuple[float, int, float, float]] = []  # wall, trials_done, GS MB, children MB
         done_seen: list[int] = []
         while proc.poll() is None:
@@ -72,7 +73,8 @@ def main() -> int:
             kids = sum(_rss_mb(p) for p in _children(proc.pid))
             samples.append((time.monotonic() - t0, done, _rss_mb(proc.pid), kids))
             time.sleep(0.5)
-        err = proc.stderr.read() if proc.stderr else ""
+        errlog.close()
+        err = (out / "stderr.log").read_text()
         if proc.returncode != 0:
             sys.exit(f"campaign failed ({proc.returncode}): {err[-2000:]}")
         final = json.loads(report.read_text())
