@@ -29,7 +29,10 @@ def test_bad_values_name_the_field(overrides, field):
 
 
 def test_cli_refuses_a_bad_camera_and_a_missing_model(capsys, tmp_path):
-    assert main(["--camera", "usb0"]) == 2
+    """Through the entry point's guard (what ``python -m companion`` runs): status 2, one line."""
+    from msgs.cli import guard
+
+    assert guard("python -m companion", main, ["--camera", "usb0"]) == 2
     assert "camera.source" in capsys.readouterr().err
-    assert main(["--model", str(tmp_path / "none.pt")]) == 2
+    assert guard("python -m companion", main, ["--model", str(tmp_path / "none.pt")]) == 2
     assert "none.pt" in capsys.readouterr().err
