@@ -4,7 +4,7 @@ VENV := .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.setup-stamp
 
-.PHONY: setup demo test lint bench model clean
+.PHONY: setup demo test lint bench model experiment clean
 
 $(STAMP): pyproject.toml
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
@@ -33,6 +33,13 @@ bench: setup
 
 model: setup
 	$(PY) -m groundstation make-model
+
+# The paper's protocol (docs/experiment.md), resumable: rerun to continue, e.g.
+# make experiment EXPERIMENT_ARGS="--max-wall-time-s 3600"
+EXPERIMENT_ARGS ?=
+experiment: setup
+	test -f out/data/synth_n500_s0/meta.json || $(PY) -m groundstation dataset synth --n 500 --seed 0 --out out/data/synth_n500_s0 --no-progress
+	$(PY) -m bo_service experiment --out experiments/paper $(EXPERIMENT_ARGS)
 
 clean:
 	rm -rf $(VENV) out .pytest_cache .ruff_cache

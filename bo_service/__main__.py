@@ -1,5 +1,8 @@
 """``python -m bo_service run|status|plot|best --study DIR ...``: the BO service's command line.
 
+``experiment --out DIR`` runs the paper's whole protocol and ``reproduce --out DIR --evaluation K``
+re-flies one of its evaluations (``bo_service.experiment_cli``).
+
 ``run`` creates the study (settings from ``configs/study.yaml`` plus flags) or resumes it, and runs to
 a stopping rule. ``--set key=value`` (YAML value, dotted key) overrides any other config field, for
 example ``--set synthetic.noise=binomial``. Exit status (docs/cli.md): 0 done, 1 a job failed, 2 input
@@ -64,6 +67,9 @@ def build_parser() -> argparse.ArgumentParser:
             cmd.add_argument("--json", action="store_true", help="machine-readable output")
         else:
             cmd.add_argument("--out", default=None, help="output folder (default <study>/plots)")
+    from bo_service.experiment_cli import add_parsers
+
+    add_parsers(sub, _kv)
     return p
 
 
@@ -163,12 +169,17 @@ def main(argv: list[str] | None = None) -> int:
     one_line_argparse()
     args = build_parser().parse_args(argv)
     prog = f"python -m bo_service {args.command}"
-    handler = {"run": _cmd_run, "status": _cmd_status, "best": _cmd_best, "plot": _cmd_plot}[args.command]
+    from bo_service.experiment_cli import HANDLERS, check
     from bo_service.journal import JournalError
     from bo_service.validate import check_args
 
-    try:
-        check_args(args, _overrides(args) if args.command == "run" else None)  # before any file is written
+    handlers = {"run": _cmd_run, "status": _cmd_status, "best": _cmd_best, "plot": _cmd_plot, **HANDLERS}
+    handler = handlers[args.command]
+    try:  # before any file is written
+        if args.command in HANDLERS:
+            check(args)
+        else:
+            check_args(args, _overrides(args) if args.command == "run" else None)
     except (UsageError, ConfigError, JournalError) as exc:
         return refuse(prog, exc)
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(levelname)s %(name)s: %(message)s")

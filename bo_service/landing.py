@@ -7,7 +7,8 @@ Both steps are ground-station subprocesses (interface 6), so the process boundar
 
 Idempotency: a step is finished when its report parses and holds what the next step needs (train: a
 checkpoint that exists; campaign: ``complete`` not false, ``success_rate`` and all ``trials`` rows). A rerun after a crash reuses finished
-steps and redoes the others, deleting a half-written report first. Every step's output goes to
+steps and redoes the others, deleting a half-written report first (with ``--resume`` in
+``campaign_extra_args`` the campaign keeps its finished trials instead and flies the rest). Every step's output goes to
 ``JOB/<step>.log``. Children get PR_SET_PDEATHSIG (Linux) so a SIGKILLed service does not leave
 trainers running; on other systems they run to completion and their report is reused on the rerun.
 """
@@ -162,7 +163,8 @@ def campaign_step(cfg: StudyConfig, model: Path, condition: str, job_dir: Path) 
     report = _read_report(report_path)
     if _campaign_done(report, cfg.trials):
         return _condition_result(report, report_path, 0.0, True)
-    report_path.unlink(missing_ok=True)
+    if "--resume" not in cfg.landing.campaign_extra_args:  # with it, the campaign keeps its finished trials
+        report_path.unlink(missing_ok=True)
     cmd = [*command_prefix(cfg), "campaign", "--model", str(model), "--condition", condition]
     cmd += ["--trials", str(cfg.trials), "--seed", str(cfg.seed), "--report", str(report_path)]
     cmd += ["--out", str(job_dir / f"campaign_{condition}"), *cfg.landing.campaign_extra_args]

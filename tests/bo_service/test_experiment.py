@@ -1,0 +1,280 @@
+"""The paper's protocol end to end (``bo_service experiment`` / ``reproduce``), on the BO service's synthetic
+objective and through the ground-station stub: schema, statistics, resume after kill -9, reproduce."""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import signal
+import sys
+import time
+from pathlib import Path
+
+import pytest
+from conftest import STUB, journal_records, start_cli
+
+from bo_service.__main__ import main
+from bo_service.experiment import run_experiment
+from bo_service.experiment_report import mcnemar_exact, side
+from bo_service.study import StopReason
+
+INIT, ITER, N_VAL = 3, 3, 12
+CONDITIONS = ["day", "night", "night_rain"]
+SCHEMA_KEYS = {
+    "conditions", "confidence_probe", "best_params", "best_evaluation", "best_model_sha256", "study_seed",
+    "validation_seed", "evaluations", "stopped",
+}  # fmt: skip
+TIMING_KEYS = {"t_unix", "wall_s", "wall_time_s", "job_s", "suggest_s", "timings", "reused", "job_dir"}
+
+
+def _args(out: Path, delay_s: float = 0.0, *extra: str) -> list[str]:
+    return [
+        "experiment", "--out", str(out), "--objective", "synthetic",
+        "--set", f"init_points={INIT}", "--set", f"iterations={ITER}", "--set", f"validation_trials={N_VAL}",
+        "--set", "synthetic.noise=binomial", "--set", f"synthetic.delay_s={delay_s}",
+        "--set", "stop.acq_gain_eps=0", "--set", "analysis.grid_n=9", "--set", "gp.n_restarts=1", *extra,
+    ]  # fmt: skip
+
+
+def _strip(obj):
+    """A record without the fields that depend on timing."""
+    if isinstance(obj, dict):
+        return {k: _strip(v) for k, v in obj.items() if k not in TIMING_KEYS}
+    if isinstance(obj, list):
+        return [_strip(v) for v in obj]
+    return obj
+
+
+def _journals(out: Path) -> tuple[list, list]:
+    exp = [_strip(r) for r in journal_records(out)]
+    evals = sorted((_strip(r) for r in journal_records(out / "study", "eval")), key=lambda r: r["index"])
+    return exp, evals
+
+
+@pytest.fixture(scope="module")
+def reference(tmp_path_factory) -> Path:
+    """One uninterrupted synthetic experiment, run in this process."""
+    out = tmp_path_factory.mktemp("exp") / "reference"
+    assert main(_args(out)) == 0
+    return out
+
+
+def test_mcnemar_and_wilson_known_values():
+    # b = 1 success->failure, c = 6 failure->success: p = 2 * P(X <= 1 | 7, 1/2) = 2 * 8/128.
+    before = [True] + [False] * 6 + [True] * 3
+    after = [False] + [True] * 6 + [True] * 3
+    assert mcnemar_exact(before, after) == {"b": 1, "c": 6, "p": pytest.approx(0.125)}
+    assert mcnemar_exact([False] * 10, [True] * 10)["p"] == pytest.approx(2 * 0.5**10)
+    assert mcnemar_exact([True, False], [True, False]) == {"b": 0, "c": 0, "p": 1.0}  # no discordant pair
+    assert mcnemar_exact([True] * 5 + [False] * 5, [False] * 5 + [True] * 5)["p"] == pytest.approx(1.0)
+    with pytest.raises(ValueError):
+        mcnemar_exact([True], [True, False])
+    # Wilson 95% intervals (z = 1.96): 5/10 -> 23.7%-76.3%, 0/10 -> 0-27.8%, 50/50 -> 92.9%-100%.
+    for k, n, lo, hi in ((5, 10, 0.23659, 0.76341), (0, 10, 0.0, 0.27753), (50, 50, 0.92865, 1.0)):
+        s = side({"successes": float(k), "trials": n})
+        assert s["successes"] == k and s["trials"] == n
+        assert s["ci95"] == [pytest.approx(lo, abs=1e-5), pytest.approx(hi, abs=1e-5)]
+
+
+def test_synthetic_protocol_end_to_end_and_schema(reference, capsys):
+    results = json.loads((reference / "results.json").read_text())
+    assert set(results) == SCHEMA_KEYS and list(results["conditions"]) == CONDITIONS
+    evals = journal_records(reference / "study", "eval")
+    assert (
+        results["evaluations"] == len(evals) == INIT + ITER and results["stopped"] == StopReason.BUDGET.value
+    )
+    assert results["study_seed"] != results["validation_seed"]
+    assert (
+        capsys.readouterr() is not None and main(["best", "--study", str(reference / "study"), "--json"]) == 0
+    )
+    best = json.loads(capsys.readouterr().out)
+    assert results["best_evaluation"] == best["index"] and results["best_params"] == best["params"]
+    exp = journal_records(reference)
+    assert [(r["type"], r.get("phase"), r.get("condition")) for r in exp] == [
+        *(("campaign", "baseline", c) for c in CONDITIONS), ("study", None, None),
+        *(("campaign", "validation", c) for c in CONDITIONS), ("report", None, None),
+    ]  # fmt: skip
+    by = {(r.get("phase"), r.get("condition")): r for r in exp}
+    for c in CONDITIONS:
+        row = results["conditions"][c]
+        assert set(row) == {"baseline", "after_bo", "mcnemar_p"}
+        base, after = by[("baseline", c)], by[("validation", c)]
+        assert (
+            base["params"] == {"scale": 0.0, "brightness": 0.0} and after["params"] == results["best_params"]
+        )
+        for name, rec in (("baseline", base), ("after_bo", after)):
+            s = row[name]
+            assert set(s) == {"successes", "trials", "ci95"} and s["trials"] == N_VAL
+            assert s["successes"] == sum(t["success"] for t in rec["result"]["per_trial"])
+            assert s["ci95"][0] <= s["successes"] / N_VAL <= s["ci95"][1]
+        pairs = [
+            (x["success"], y["success"])
+            for x, y in zip(base["result"]["per_trial"], after["result"]["per_trial"], strict=True)
+        ]
+        assert row["mcnemar_p"] == pytest.approx(
+            mcnemar_exact([x for x, _ in pairs], [y for _, y in pairs])["p"]
+        )
+        assert results["confidence_probe"][c] == {
+            "baseline": None,
+            "after_bo": None,
+        }  # no probe without campaigns
+    # The bump's floor is at the baseline point: the best parameters must do better, by day at least.
+    assert (
+        results["conditions"]["day"]["after_bo"]["successes"]
+        > results["conditions"]["day"]["baseline"]["successes"]
+    )
+    md = (reference / "results.md").read_text()
+    assert "| day | 50% -> 70% |" in md and "McNemar" in md and "## Wall time per phase" in md
+    for c in CONDITIONS:
+        assert (reference / "plots" / f"posterior_{c}.png").stat().st_size > 10_000
+        assert f"plots/contour_{c}.png" in md
+    analysis = json.loads((reference / "analysis.json").read_text())
+    assert analysis["day_only"]["condition"] == "day" and 0.0 <= analysis["shared_region"]["fraction"] <= 1.0
+    assert [t["index"] for t in analysis["trace"]] == list(range(INIT + ITER))
+
+
+def _wait_for(out: Path, ready, timeout_s: float = 60.0) -> None:
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        exp = journal_records(out) if (out / "journal.jsonl").exists() else []
+        study = out / "study" / "journal.jsonl"
+        evals = journal_records(out / "study") if study.exists() else []
+        if ready(exp, evals):
+            return
+        time.sleep(0.02)
+    pytest.fail("the experiment never reached the kill point")
+
+
+KILL_POINTS = {
+    # after the first baseline campaign, in the middle of the baseline phase
+    "baseline": lambda exp, ev: sum(r["type"] == "campaign" for r in exp) == 1,
+    # while a GP-UCB evaluation is in flight
+    "study": lambda exp, ev: (
+        len({r["index"] for r in ev if r["type"] == "eval"}) >= INIT + 1
+        and {r["index"] for r in ev if r["type"] == "start"} - {r["index"] for r in ev if r["type"] == "eval"}
+    ),
+    # in the middle of the validation phase
+    "validation": lambda exp, ev: any(r.get("phase") == "validation" for r in exp),
+}
+
+
+@pytest.mark.parametrize("phase", list(KILL_POINTS))
+def test_kill_mid_phase_then_resume_gives_the_uninterrupted_journal(reference, tmp_path, phase):
+    out = tmp_path / "killed"
+    proc = start_cli(_args(out, 0.3))
+    try:
+        _wait_for(out, KILL_POINTS[phase])
+        os.kill(proc.pid, signal.SIGKILL)
+        proc.wait(timeout=10)
+        before = journal_records(out)
+        assert not any(r["type"] == "report" for r in before)
+        # The rest in two pieces: a wall-time budget that stops after the next job, then to the end.
+        piece = start_cli(_args(out, 0.3, "--max-wall-time-s", "0.2"))
+        text, err = piece.communicate(timeout=120)
+        assert piece.returncode == 0, err
+        assert "stopped at phase" in text or "finished" in text
+        rest = start_cli(_args(out, 0.3))
+        text, err = rest.communicate(timeout=120)
+        assert rest.returncode == 0, err
+        assert "finished" in text
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert journal_records(out)[: len(before)] == before  # finished work kept, not redone
+    assert _journals(out) == _journals(reference)
+    assert json.loads((out / "results.json").read_text()) == json.loads(
+        (reference / "results.json").read_text()
+    )
+
+
+def test_bad_or_changed_settings_are_refused(reference, tmp_path, capsys):
+    fresh = tmp_path / "fresh"
+    assert main(_args(fresh, 0.0, "--set", "validation_seed=0")) == 2  # study_seed is 0 too
+    assert "must differ" in capsys.readouterr().err and not fresh.exists()
+    assert main(_args(fresh, 0.0, "--set", "validation_trails=5")) == 2
+    assert "validation_trails" in capsys.readouterr().err and not fresh.exists()
+    settings = (reference / "experiment.json").read_text()
+    assert main(_args(reference, 0.0, "--set", "validation_trials=13")) == 2
+    err = capsys.readouterr().err
+    assert "validation_trials" in err and "fixed for this experiment" in err
+    assert (reference / "experiment.json").read_text() == settings
+    (tmp_path / "other").mkdir()
+    (tmp_path / "other" / "x.txt").write_text("not an experiment")
+    assert main(_args(tmp_path / "other")) == 2
+    assert "not an experiment" in capsys.readouterr().err
+
+
+def test_reproduce_matches_the_record_and_catches_a_tampered_one(reference, tmp_path, capsys):
+    import shutil
+
+    out = tmp_path / "copy"
+    shutil.copytree(reference, out)
+    k = json.loads((out / "results.json").read_text())["best_evaluation"]
+    assert main(["reproduce", "--out", str(out), "--evaluation", str(k), "--trials", "6"]) == 0
+    assert "reproduced" in capsys.readouterr().out
+    journal = out / "study" / "journal.jsonl"
+    lines = journal.read_text().splitlines()
+    for i, line in enumerate(lines):
+        rec = json.loads(line)
+        if rec["type"] == "eval" and rec["index"] == k:
+            trial = rec["conditions"]["night"]["per_trial"][4]
+            trial["success"] = not trial["success"]
+            lines[i] = json.dumps(rec)
+    journal.write_text("\n".join(lines) + "\n")
+    assert main(["reproduce", "--out", str(out), "--evaluation", str(k), "--trials", "6"]) == 1
+    text = capsys.readouterr().out
+    assert "MISMATCH night trial 4: success" in text and "NOT reproduced" in text
+    assert (
+        main(["reproduce", "--out", str(out), "--evaluation", str(k), "--trials", "4"]) == 0
+    )  # before trial 4
+    assert main(["reproduce", "--out", str(out), "--evaluation", "99"]) == 2
+
+
+def test_landing_protocol_through_the_ground_station_stub(tmp_path, monkeypatch, capsys):
+    """Baseline and validation fly the base and the best checkpoint on the validation seed (paired),
+    the study trains, reproduce retrains and checks weights_sha256; a tampered train report fails it."""
+    base = tmp_path / "helipad.pt"
+    base.write_text("{}")
+    (tmp_path / "data").mkdir()
+    calls = tmp_path / "calls.jsonl"
+    monkeypatch.setenv("BO_STUB_CALLS", str(calls))
+    monkeypatch.delenv("BO_STUB_FAIL", raising=False)
+    out = tmp_path / "exp"
+    over = {
+        "objective": "landing", "conditions": ["day", "night"], "model": str(base), "data": str(tmp_path / "data"),
+        "command": [sys.executable, str(STUB)], "validation_trials": 20, "study_trials": 8, "validation_seed": 5,
+        "study_seed": 9, "init_points": 2, "iterations": 2, "step_timeout_s": 60, "analysis.grid_n": 9,
+        "gp.n_restarts": 1,
+    }  # fmt: skip
+    outcome = run_experiment(out, None, over)
+    assert outcome.finished and outcome.new_jobs == 2 + 4 + 2
+    c = [json.loads(line) for line in calls.read_text().splitlines()]
+    flag = lambda a, name: a[a.index(name) + 1]  # noqa: E731
+    campaigns = [a for a in c if a[0] == "campaign"]
+    assert all("--resume" in a for a in campaigns)
+    val = [a for a in campaigns if flag(a, "--seed") == "5"]
+    assert len(val) == 4 and {flag(a, "--trials") for a in val} == {"20"}
+    assert {flag(a, "--model") for a in val} == {str(base), str(out / "best" / "model.pt")}
+    assert {flag(a, "--seed") for a in c if a[0] == "train"} == {"9"}
+    results = json.loads((out / "results.json").read_text())
+    k = results["best_evaluation"]
+    best_ckpt = out / "study" / "jobs" / f"{k:04d}" / "model.pt"
+    assert (out / "best" / "model.pt").read_bytes() == best_ckpt.read_bytes()
+    from groundstation.campaign.report import file_sha256
+
+    assert results["best_model_sha256"] == file_sha256(out / "best" / "model.pt")
+    trained = json.loads(best_ckpt.read_text())
+    assert math.isclose(trained["scale"], results["best_params"]["scale"])
+    assert (out / ".gitignore").read_text().count("truth.csv") == 1
+
+    n_calls = len(c)
+    assert main(["reproduce", "--out", str(out), "--evaluation", str(k), "--trials", "3"]) == 0
+    again = [json.loads(line) for line in calls.read_text().splitlines()][n_calls:]
+    assert [a[0] for a in again] == ["train", "campaign", "campaign"]
+    assert {flag(a, "--trials") for a in again if a[0] == "campaign"} == {"3"}
+    train = out / "study" / "jobs" / f"{k:04d}" / "train.json"
+    train.write_text(json.dumps({**json.loads(train.read_text()), "weights_sha256": "f" * 64}))
+    capsys.readouterr()
+    assert main(["reproduce", "--out", str(out), "--evaluation", str(k), "--trials", "3"]) == 1
+    assert "MISMATCH weights_sha256" in capsys.readouterr().out
