@@ -4,7 +4,8 @@ Runs ``python -m groundstation campaign`` with N (default 500) one-second trials
 off, so each trial is a reset, a land command and a second of sim time: the machinery of a trial without
 its cost), samples the resident memory of the ground station and of its children every 0.5 s, and reads
 ``report.json`` as it is rewritten after each trial. Prints the RSS after the first 10% of trials and at
-the end, the growth per 100 trials, and whether ``trials_done`` only ever grew to N.
+the end, the growth per 100 trials (while trials fly; the plots of all N trajectories at the end are reported
+apart), and whether ``trials_done`` only ever grew to N.
 
     .venv/bin/python benchmarks/campaign_memory.py [--trials 500] [--json FILE]
 """
@@ -79,20 +80,30 @@ def main() -> int:
             sys.exit(f"campaign failed ({proc.returncode}): {err[-2000:]}")
         final = json.loads(report.read_text())
     n = args.trials
-    early = [s for s in samples if s[1] >= max(1, n // 10)]
-    late = [s for s in samples if s[1] >= n - max(1, n // 20)]
+    flying = [s for s in samples if s[1] < n]  # after the last trial come the plots of all n trajectories
+    early = [s for s in flying if s[1] >= max(1, n // 10)]
+    late = [s for s in flying if s[1] >= n - max(1, n // 10)]
     gs0, gs1 = early[0][2], max(s[2] for s in late)
     ch0, ch1 = early[0][3], max(s[3] for s in late)
     span = max(1, late[-1][1] - early[0][1])
+    half = [s for s in flying if s[1] >= n // 2]
+    gs_half, ch_half = half[0][2], half[0][3]
+    span2 = max(1, late[-1][1] - half[0][1])
     res = {
         "trials": n, "wall_s": samples[-1][0], "trials_done": final["trials_done"],
         "report_monotonic": all(b >= a for a, b in zip(done_seen, done_seen[1:], strict=False)),
         "gs_rss_mb_at_10pct": gs0, "gs_rss_mb_at_end": gs1, "gs_growth_mb_per_100_trials": 100 * (gs1 - gs0) / span,
         "children_rss_mb_at_10pct": ch0, "children_rss_mb_at_end": ch1,
         "children_growth_mb_per_100_trials": 100 * (ch1 - ch0) / span,
+        "gs_rss_mb_peak_while_plotting": max(s[2] for s in samples),
+        "gs_rss_mb_at_50pct": gs_half, "gs_growth_mb_per_100_trials_second_half": 100 * (gs1 - gs_half) / span2,
+        "children_growth_mb_per_100_trials_second_half": 100 * (ch1 - ch_half) / span2,
+        "rss_mb_series": [[round(s[0], 1), s[1], round(s[2], 1), round(s[3], 1)] for s in samples[:: max(1, len(samples) // 60)]],
         "load_average": os.getloadavg(), "date": time.strftime("%Y-%m-%d %H:%M"),
     }  # fmt: skip
     for k, v in res.items():
+        if k == "rss_mb_series":
+            continue
         print(f"{k:36s} {v:.2f}" if isinstance(v, float) else f"{k:36s} {v}")
     if args.json:
         Path(args.json).parent.mkdir(parents=True, exist_ok=True)

@@ -230,7 +230,8 @@ class SitlProcess:
         )
         if lockstep and self.endpoint is not None:
             snap = to_snapshot(self.obs, self.t_s, self.autopilot)
-            self.endpoint.send_now(snap, FRAME_TELEMETRY, heartbeat=True)
+            # to the companion's link only: the ground station's gets its configured streams
+            self.endpoint.send_now(snap, FRAME_TELEMETRY, heartbeat=True, links=("offboard",))
         if not self.camera.submit(job, wait=lockstep or not handshake):  # the first frame: wait for it
             return True
         self.frame_seq += 1

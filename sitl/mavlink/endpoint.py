@@ -211,14 +211,20 @@ class MavlinkEndpoint:
             for msg_name in self.schedules[name].due(snap.t_s):
                 link.send(self._build(msg_name, link, snap))
 
-    def send_now(self, snap: telemetry.Snapshot, names: tuple[str, ...], heartbeat: bool = False) -> None:
-        """Send ``names`` for ``snap`` on every link now (lockstep: the pose a frame was rendered from),
-        after a heartbeat with the mode and arming at ``snap`` if ``heartbeat``."""
+    def send_now(
+        self, snap: telemetry.Snapshot, names: tuple[str, ...], heartbeat: bool = False,
+        links: tuple[str, ...] | None = None,
+    ) -> None:
+        """Send ``names`` for ``snap`` now on ``links`` (default: every link; lockstep: the pose a frame was
+        rendered from, for the offboard link), after a heartbeat on every link with the mode and arming at
+        ``snap`` if ``heartbeat``."""
         self._snapshot = snap
         if heartbeat:
             self._mode_armed = (snap.mode, snap.armed)
             self.send_heartbeat()
-        for link in self.links.values():
+        for name, link in self.links.items():
+            if links is not None and name not in links:
+                continue
             for msg_name in names:
                 link.send(self._build(msg_name, link, snap))
 
