@@ -24,6 +24,10 @@ def _side(s: dict[str, Any]) -> str:
     return f"{s['successes'] / s['trials']:.0%} ({s['successes']}/{s['trials']}, 95% CI {lo:.0%}-{hi:.0%})"
 
 
+def _duration(s: float) -> str:
+    return f"{s:.1f} s" if s < 60 else f"{s / 60:.1f} min"
+
+
 def _params(p: dict[str, float] | None) -> str:
     return "-" if not p else ", ".join(f"{k} {v:.3f}" for k, v in p.items())
 
@@ -141,7 +145,8 @@ def render_markdown(
     ]
     if day is not None:
         out += [
-            f"Day-only optimum ({day['condition']} posterior): grid maximum at {_params(day['grid_optimum'])}; "
+            f"Day-only optimum ({day['condition']} posterior): grid maximum at {_params(day['grid_optimum'])} "
+            f"(posterior mean {day['grid_optimum_posterior_mean']:.2f}); "
             f"best evaluated point by that posterior: evaluation {day['best_evaluation']} "
             f"({_params(day['best_evaluation_params'])}).",
             "",
@@ -163,8 +168,8 @@ def render_markdown(
         "",
         "| phase | wall time |",
         "|---|---|",
-        *[f"| {k} | {v / 60:.1f} min |" for k, v in walls.items()],
-        f"| total | {sum(walls.values()) / 60:.1f} min |",
+        *[f"| {k} | {_duration(v)} |" for k, v in walls.items()],
+        f"| total | {_duration(sum(walls.values()))} |",
         "",
         "From the reports (a campaign's wall time counts its resumed pieces; a job lost to a kill is not counted).",
         "",

@@ -145,10 +145,8 @@ def study_analysis(cfg: ExperimentConfig, exp: Experiment) -> dict[str, Any]:
         day_best = max(contents.ordered_evals(), key=lambda r: _nearest_mean(grid, day, r.params))
         out["day_only"] = {
             "condition": day,
-            "grid_optimum": {
-                **_grid_argmax(grid, grid["mean"][day]),
-                "posterior_mean": float(grid["mean"][day].max()),
-            },
+            "grid_optimum": _grid_argmax(grid, grid["mean"][day]),
+            "grid_optimum_posterior_mean": float(grid["mean"][day].max()),
             "best_evaluation": day_best.index,
             "best_evaluation_params": day_best.params,
         }
