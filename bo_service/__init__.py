@@ -10,4 +10,5 @@ One idea per module (imported lazily: ``import bo_service`` stays cheap for the 
 - ``executors``: a local pool of K jobs, or Ray.
 - ``study``: ``run_study``, the loop with its stopping rules.
 - ``analysis`` / ``plots``: status, best point, posterior contours, robust region, baseline-vs-best table.
+- ``experiment*``: the paper's protocol (baseline, study, validation, report) and ``reproduce``.
 """

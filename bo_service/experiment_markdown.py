@@ -24,6 +24,17 @@ def _side(s: dict[str, Any]) -> str:
     return f"{s['successes'] / s['trials']:.0%} ({s['successes']}/{s['trials']}, 95% CI {lo:.0%}-{hi:.0%})"
 
 
+def _minimums(cfg: ExperimentConfig) -> list[str]:
+    """The issue's minimum counts: 50 validation trials per condition, 10 per study evaluation."""
+    if cfg.validation_trials >= 50 and cfg.study_trials >= 10:
+        return []
+    return [
+        f"**Below the protocol's counts** ({cfg.validation_trials} validation trials per condition, "
+        f"{cfg.study_trials} per study evaluation; the protocol asks for >= 50 and 10): not the paper's experiment.",
+        "",
+    ]
+
+
 def _duration(s: float) -> str:
     return f"{s:.1f} s" if s < 60 else f"{s / 60:.1f} min"
 
@@ -122,6 +133,7 @@ def render_markdown(
         "",
         "## Landing success",
         "",
+        *_minimums(cfg),
         *_success_table(cfg, results, analysis),
         "",
         "McNemar: b = trials that landed before BO and failed after, c = the reverse; "

@@ -199,6 +199,11 @@ def test_bad_or_changed_settings_are_refused(reference, tmp_path, capsys):
     err = capsys.readouterr().err
     assert "validation_trials" in err and "fixed for this experiment" in err
     assert (reference / "experiment.json").read_text() == settings
+    landing = ["experiment", "--out", str(fresh), "--set", f"data={tmp_path / 'no_data'}"]
+    assert (
+        main(landing) == 2
+    )  # the landing objective needs its dataset (and the model) before anything starts
+    assert "no_data" in capsys.readouterr().err and not fresh.exists()
     (tmp_path / "other").mkdir()
     (tmp_path / "other" / "x.txt").write_text("not an experiment")
     assert main(_args(tmp_path / "other")) == 2
@@ -278,3 +283,23 @@ def test_landing_protocol_through_the_ground_station_stub(tmp_path, monkeypatch,
     capsys.readouterr()
     assert main(["reproduce", "--out", str(out), "--evaluation", str(k), "--trials", "3"]) == 1
     assert "MISMATCH weights_sha256" in capsys.readouterr().out
+
+
+def test_torn_last_journal_line_is_skipped_and_its_job_rerun(reference, tmp_path):
+    import shutil
+
+    out = tmp_path / "torn"
+    shutil.copytree(reference, out)
+    journal = out / "journal.jsonl"
+    lines = journal.read_text().splitlines()
+    assert json.loads(lines[-1])["type"] == "report" and json.loads(lines[-2])["phase"] == "validation"
+    journal.write_text(
+        "\n".join(lines[:-2]) + "\n" + lines[-2][: len(lines[-2]) // 2]
+    )  # power lost mid-write
+    assert main(_args(out)) == 0
+    assert _journals(out) == _journals(reference)  # the torn line skipped, the lost job journalled again
+    raw = journal.read_text().splitlines()
+    assert raw[len(lines) - 2] == lines[-2][: len(lines[-2]) // 2]  # kept as it was, fenced by a newline
+    assert json.loads((out / "results.json").read_text()) == json.loads(
+        (reference / "results.json").read_text()
+    )
