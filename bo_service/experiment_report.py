@@ -80,6 +80,10 @@ def results_json(exp: Experiment, cfg: ExperimentConfig) -> dict[str, Any]:
     conditions, probe = {}, {}
     for c in cfg.conditions:
         base, after = exp.campaign(Phase.BASELINE, c), exp.campaign(Phase.VALIDATION, c)
+        if after["model_sha256"] is not None and after["model_sha256"] != study["best_model_sha256"]:
+            raise ValueError(
+                f"validation {c}: flew model {after['model_sha256']}, not the best {study['best_model_sha256']}"
+            )
         test = mcnemar_exact(*paired(base, after))
         conditions[c] = {
             "baseline": side(base["result"]),
