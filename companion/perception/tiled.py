@@ -31,7 +31,11 @@ def crop_windows(width: int, height: int, tiles: int, overlap: float) -> list[tu
 class TiledDetector:
     """``raw_candidates``/``detect`` of a :class:`Detector` over the whole frame plus overlapping crops."""
 
-    def __init__(self, detector: Detector, tiles: int = 2, overlap: float = 0.25) -> None:
+    def __init__(
+        self, detector: Detector, tiles: int = 2, overlap: float = 0.25, conf_threshold: float | None = None
+    ) -> None:
+        """``conf_threshold``: the search's own score floor (None: the detector's); more looks at a
+        frame find more clutter, which scores lower than a pad (0.25-0.45 against 0.83-0.94 by day)."""
         if tiles < 2:
             raise ValueError(f"tiles must be >= 2 (1 is the plain detector), got {tiles}")
         if not 0.0 <= overlap < 1.0:
@@ -40,6 +44,7 @@ class TiledDetector:
         self.cfg = detector.cfg
         self.tiles = tiles
         self.overlap = overlap
+        self.conf_threshold = detector.cfg.conf_threshold if conf_threshold is None else float(conf_threshold)
         self._no_lift = detector.with_config(low_light_below=0.0)  # the frame is lifted once, as a whole
 
     def raw_candidates(
@@ -47,6 +52,7 @@ class TiledDetector:
     ) -> tuple[np.ndarray, np.ndarray]:
         """Merged boxes (K,4) in the frame's pixels and scores (K,), best first."""
         s = self.cfg.input_size_px
+        conf_threshold = self.conf_threshold if conf_threshold is None else conf_threshold
         h, w = image_bgr.shape[:2]
         lifted = self.detector.low_light(image_bgr)
         windows = [(0, 0, w, h), *crop_windows(w, h, self.tiles, self.overlap)]

@@ -40,6 +40,7 @@ def evaluate_sitl(
     seed: int,
     world_seed: int | None,
     search_tiles: int = 1,
+    search_conf: float | None = None,
 ) -> dict:
     """Score SITL frames per condition and band (see sitl_frames) and print the recall, precision and
     confidence tables; returns the report's ``sitl_frames`` and ``world_seed``."""
@@ -51,7 +52,7 @@ def evaluate_sitl(
     if search_tiles > 1:
         from companion.perception.tiled import TiledDetector
 
-        det = TiledDetector(det, search_tiles)
+        det = TiledDetector(det, search_tiles, conf_threshold=search_conf)
     sitl = evaluate_on_sitl_frames(det, conds, frames_per_band, seed, world_seed=world_seed)
     layout = load_world_config().seed if world_seed is None else world_seed
     tiled = f", search tiling {search_tiles}x{search_tiles} + whole frame" if search_tiles > 1 else ""
@@ -64,6 +65,7 @@ def evaluate_sitl(
         "sitl_seed": seed,
         "sitl_frames_per_band": frames_per_band,
         "search_tiles": search_tiles,
+        "search_conf": search_conf,
     }
 
 
@@ -89,6 +91,12 @@ def main(argv: list[str]) -> int:
         default=1,
         help="SITL frames: N > 1 adds N x N overlapping crops to the whole frame (the acquisition search step)",
     )
+    p.add_argument(
+        "--search-conf",
+        type=float,
+        default=None,
+        help="score floor of the search step (default: the model's)",
+    )
     p.add_argument("--split", default="val", choices=("train", "val"))
     p.add_argument("--report", default=None, help="write the metrics JSON here")
     p.add_argument("--config", default=str(DEFAULT_TRAIN_CONFIG), help="training config (thresholds)")
@@ -102,7 +110,13 @@ def main(argv: list[str]) -> int:
         print(" ".join(f"{k}={report[k]:.4f}" for k in METRIC_KEYS))
     if args.sitl is not None:
         report |= evaluate_sitl(
-            args.model, args.sitl, args.sitl_frames_per_band, args.seed, args.world_seed, args.search_tiles
+            args.model,
+            args.sitl,
+            args.sitl_frames_per_band,
+            args.seed,
+            args.world_seed,
+            args.search_tiles,
+            args.search_conf,
         )
         plot = args.plot or (str(Path(args.report).with_suffix(".recall.png")) if args.report else None)
         if plot:

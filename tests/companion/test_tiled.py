@@ -50,3 +50,11 @@ def test_bad_tiling_is_refused(detector):
         TiledDetector(detector, 1)
     with pytest.raises(ValueError, match="overlap"):
         TiledDetector(detector, 2, overlap=1.0)
+
+
+def test_the_search_has_its_own_score_floor(detector):
+    img = generate_tile(UNSEEN_SEED, 0)[0]
+    low = TiledDetector(detector, 2, conf_threshold=0.05).raw_candidates(img)[1]
+    high = TiledDetector(detector, 2, conf_threshold=0.6).raw_candidates(img)[1]
+    assert np.all(high >= 0.6) and len(high) <= len(low)
+    assert np.any(low < 0.6)  # the low floor lets clutter through that the high one drops
