@@ -303,3 +303,59 @@ def test_torn_last_journal_line_is_skipped_and_its_job_rerun(reference, tmp_path
     assert json.loads((out / "results.json").read_text()) == json.loads(
         (reference / "results.json").read_text()
     )
+
+
+TINY_CAMPAIGN = [
+    "--no-progress", "--resume", "--workers", "1", "--set", "start.half_range_xy_m=3.0",
+    "--set", "start.height_min_m=8.0", "--set", "start.height_max_m=10.0", "--set", "trial.timeout_sim_s=20",
+    "--set", "trial.hung_wall_s=60",
+]  # fmt: skip
+
+
+@pytest.mark.e2e
+def test_tiny_real_protocol_and_reproduce(tmp_path, monkeypatch, capsys):
+    """The real train and campaign (SITL + companion as processes), one trial per campaign from 8-10 m:
+    the plumbing of every phase, the probe, the paired seeds, and reproduce against a real record."""
+    import subprocess
+
+    from conftest import REPO, cli_env
+
+    data = tmp_path / "data"
+    gen = [
+        sys.executable,
+        "-m",
+        "groundstation",
+        "dataset",
+        "synth",
+        "--n",
+        "8",
+        "--seed",
+        "0",
+        "--no-progress",
+    ]
+    subprocess.run([*gen, "--out", str(data)], cwd=REPO, env=cli_env(), check=True, timeout=120)
+    monkeypatch.chdir(REPO)
+    monkeypatch.setenv("OMP_NUM_THREADS", "1")
+    out = tmp_path / "exp"
+    sets = {
+        "conditions": "[day]", "data": str(data), "validation_seed": "7", "validation_trials": "1",
+        "study_seed": "3", "study_trials": "1", "init_points": "2", "iterations": "0", "step_timeout_s": "900",
+        "train_extra_args": "[--no-progress, --epochs, '1']", "campaign_extra_args": json.dumps(TINY_CAMPAIGN),
+        "analysis.grid_n": "9",
+    }  # fmt: skip
+    argv = ["experiment", "--out", str(out)] + [a for k, v in sets.items() for a in ("--set", f"{k}={v}")]
+    assert main(argv) == 0
+    results = json.loads((out / "results.json").read_text())
+    assert set(results) == SCHEMA_KEYS and results["evaluations"] == 2
+    assert all(v is not None for v in results["confidence_probe"]["day"].values())  # the real probe ran
+    by = {r.get("phase"): r for r in journal_records(out) if r["type"] == "campaign"}
+    assert by["validation"]["model_sha256"] == results["best_model_sha256"]
+    assert (
+        by["baseline"]["result"]["per_trial"][0]["sim_seed"]
+        == by["validation"]["result"]["per_trial"][0]["sim_seed"]
+    )
+    k = results["best_evaluation"]
+    capsys.readouterr()
+    assert main(["reproduce", "--out", str(out), "--evaluation", str(k), "--trials", "1"]) == 0, (
+        capsys.readouterr().out
+    )
