@@ -107,9 +107,13 @@ class Experiment:
         if self.exists():
             raise JournalError(f"{self.root}: an experiment already exists here")
         self.root.mkdir(parents=True, exist_ok=True)
-        (self.root / ".gitignore").write_text(GITIGNORE)
-        write_json_atomic(self.settings_path, cfg.model_dump(mode="json"))
+        write_json_atomic(self.settings_path, cfg.model_dump(mode="json"))  # first: the folder is now ours
+        self.ensure_gitignore()
         self.journal_path.touch()
+
+    def ensure_gitignore(self) -> None:
+        if not (self.root / ".gitignore").is_file():
+            (self.root / ".gitignore").write_text(GITIGNORE)
 
     def settings(self) -> ExperimentConfig:
         if not self.exists():
@@ -176,6 +180,7 @@ def open_experiment(
     if not exp.exists():  # where and how long this piece runs is not stored: it applies to this piece only
         fixed = {k: v for k, v in overrides.items() if k not in RESUMABLE_FIELDS}
         exp.create(load_experiment_config(config_path, fixed))
+    exp.ensure_gitignore()  # a kill between the settings and the .gitignore
     return exp, reconcile_experiment(exp.settings(), overrides, str(exp.settings_path))
 
 
