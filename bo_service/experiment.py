@@ -14,10 +14,11 @@ Phases run in order and each is a list of jobs; a job is journalled when it has 
 run again. Baseline and validation jobs are BO baseline jobs (``jobs.run_job`` through the BO service's
 executors) with one condition each; the study is ``study.run_study`` on ``study/``. A kill -9 loses at
 most the job in flight, and with ``--resume`` in ``campaign_extra_args`` (the default) only its trial in
-flight: a rerun resumes the campaign, the study re-plans the same suggestion. Journal records carry no
-wall-clock field except ``t_unix`` and ``wall_s``, so a killed-and-resumed run journals what an
-uninterrupted one does apart from those. ``max_wall_time_s`` stops launching jobs (and study batches)
-after that long; the next invocation continues.
+flight: a rerun resumes the campaign, the study re-plans the same suggestion. A killed-and-resumed run
+journals what an uninterrupted one does apart from the timing fields (``t_unix``, ``wall_s``,
+``wall_time_s``, ``reused``, a trial's ``worker``; and a real campaign's ``probe``, whose companion
+status is sampled on the wall clock). ``max_wall_time_s`` stops launching jobs (and study batches) after
+that long; the next invocation continues.
 """
 
 from __future__ import annotations
