@@ -70,9 +70,9 @@ def _cmdline(pid: int) -> list[str]:
 class Campaign:
     """A ground-station campaign subprocess that is always cleaned up."""
 
-    def __init__(self, cmd: list[str]):
+    def __init__(self, cmd: list[str], env: dict[str, str] | None = None):
         self.proc = subprocess.Popen(cmd, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
-                                     start_new_session=True)
+                                     start_new_session=True, env=env)
         self.pids_seen: dict[int, list[str]] = {}  # pid -> its command line, to never kill a reused pid
 
     def descendants(self) -> list[int]:

@@ -22,6 +22,9 @@ from test_campaign_e2e import ROOT, Campaign, _cmd
 pytestmark = pytest.mark.e2e
 
 RAY = Path(os.environ.get("VIRTUAL_ENV", str(ROOT / ".venv"))) / "bin" / "ray"
+# Ray turns token authentication on by itself when ~/.ray/auth_token exists and RAY_AUTH_MODE is unset,
+# and then a driver that does not load the token is refused: every process of this test says it alike.
+RAY_ENV = {**os.environ, "RAY_AUTH_MODE": "disabled"}
 
 
 def _free_port() -> int:
@@ -44,7 +47,9 @@ class RayNode:
             "--min-worker-port", str(lo), "--max-worker-port", str(lo + 40), *extra,
         ]  # fmt: skip
         self.log = log.open("w")
-        self.proc = subprocess.Popen(argv, stdout=self.log, stderr=subprocess.STDOUT, start_new_session=True)
+        self.proc = subprocess.Popen(
+            argv, stdout=self.log, stderr=subprocess.STDOUT, start_new_session=True, env=RAY_ENV
+        )
 
     def kill(self) -> None:
         with contextlib.suppress(ProcessLookupError):
@@ -71,7 +76,9 @@ def _wait_nodes(address: str, n: int, timeout_s: float) -> None:
         f"t=time.time()\nwhile sum(x['Alive'] for x in ray.nodes()) < {n} and time.time()-t < {timeout_s}: time.sleep(0.5)\n"
         f"sys.exit(0 if sum(x['Alive'] for x in ray.nodes()) >= {n} else 1)\n"
     )
-    r = subprocess.run([str(RAY.parent / "python"), "-c", code], capture_output=True, text=True, timeout=timeout_s + 60)
+    r = subprocess.run(
+        [str(RAY.parent / "python"), "-c", code], capture_output=True, text=True, timeout=timeout_s + 60, env=RAY_ENV
+    )
     assert r.returncode == 0, f"the Ray cluster did not reach {n} nodes: {r.stderr[-2000:]}"
 
 
@@ -86,7 +93,7 @@ def test_ray_executor_on_two_nodes_equals_the_local_campaign(tmp_path):
         _wait_nodes(address, 1, 90)
         nodes.append(RayNode(temp_dir, tmp_path / "node2.log", ["--address", address]))
         _wait_nodes(address, 2, 90)
-        c = Campaign([*_cmd(tmp_path / "ray", trials=2, workers=2, extra=extra), "--executor", "ray", "--address", address])
+        c = Campaign([*_cmd(tmp_path / "ray", trials=2, workers=2, extra=extra), "--executor", "ray", "--address", address], env=RAY_ENV)
         try:
             rc, out = c.wait(timeout_s=420)
         finally:

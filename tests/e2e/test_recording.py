@@ -87,9 +87,12 @@ def test_images_are_stamped_with_their_frames_on_the_autopilot_clock(recording):
             assert frames[k] <= round(truth["t_s"] * 1e6) <= frames[k + 1], (k, truth["t_s"])
             checked += 1
     assert checked >= 0.5 * len(msgs["/sim/truth"])
-    # the companion's boxes are drawn on the frames they came from
-    assert {t for t, _, _ in msgs["/camera/detections"]} <= set(image_times)
-    assert {t for t, _, _ in msgs["/camera/pad_truth"]} <= set(image_times)
+    # the companion's boxes are drawn on the frames they came from (from the first frame the recorder
+    # received: its camera subscription may reach the SITL a few frames after the companion's does)
+    first = min(image_times)
+    dets = {t for t, _, _ in msgs["/camera/detections"] if t >= first}
+    assert dets and dets <= set(image_times)
+    assert {t for t, _, _ in msgs["/camera/pad_truth"] if t >= first} <= set(image_times)
 
 
 def test_view_summarises_the_recording(recording):
