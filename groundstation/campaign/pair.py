@@ -1,9 +1,10 @@
 """One SITL + companion pair on its own instance: ports, processes, the GCS link and the Zenoh link.
 
 Every pair gets fresh free ports (never the fixed defaults), so pairs and test runs can share a
-machine. Start order: the GCS listener first (so no telemetry is lost), the SITL (ready when it
-prints ``SITL READY``), the Zenoh link, then the companion (ready when its status shows a phase in
-which it accepts ``land``). The SITL is spawned hovering at a staging point; each trial resets it.
+machine. Start order: the GCS listener first (so no telemetry is lost), the SITL, and at once the
+companion (it imports torch and MAVSDK while the SITL compiles; Zenoh and MAVSDK wait for the SITL's
+ports by themselves); then the SITL's ``SITL READY``, the Zenoh link, and the companion's status in a
+phase in which it accepts ``land``. The SITL is spawned hovering at a staging point; each trial resets it.
 """
 
 from __future__ import annotations
@@ -74,9 +75,13 @@ class Pair:
         self.starts += 1
         wall0 = time.monotonic()
         try:
-            self._start_sitl()
+            self._spawn_sitl()
+            if with_companion:  # it imports torch and MAVSDK while the SITL compiles; it waits for the links
+                self.launch_companion()
+            self._wait_sitl()
             if with_companion:
-                self.start_companion()
+                assert self.companion is not None
+                self.companion.wait_ready(self.companion_ready, self.cfg.trial.ready_timeout_s)
             self.startups.append({"worker": self.worker, "wall_s": time.monotonic() - wall0})
         except OSError as exc:  # a socket of ours that could not bind: a start failure, retried with new ports
             self.stop()
@@ -88,7 +93,8 @@ class Pair:
     def _log_path(self, name: str) -> Path:
         return self.out_dir / "logs" / f"worker{self.worker}_{name}.log"
 
-    def _start_sitl(self) -> None:
+    def _spawn_sitl(self) -> None:
+        """Ports, the GCS listener and the SITL process (not waited for: see ``_wait_sitl``)."""
         cfg, pc = self.cfg, self.cfg.processes
         self.offboard_port, self.zenoh_port = free_ports(2)
         self.gcs = GcsLink(0)  # bound here, before the SITL is told the port
@@ -111,8 +117,12 @@ class Pair:
             argv.append("--no-camera")
         argv += list(pc.extra_sitl_args)
         self.sitl = Child(f"sitl{self.worker}", argv, self._log_path("sitl"))
-        self.sitl.wait_ready(SITL_READY_LINE, cfg.trial.ready_timeout_s)
-        self.link = VehicleLink(self.keys, f"tcp/127.0.0.1:{self.zenoh_port}", cfg.trial.control_timeout_s)
+
+    def _wait_sitl(self) -> None:
+        """Until the SITL prints READY, then open the ground station's Zenoh link to it."""
+        assert self.sitl is not None
+        self.sitl.wait_ready(SITL_READY_LINE, self.cfg.trial.ready_timeout_s)
+        self.link = VehicleLink(self.keys, f"tcp/127.0.0.1:{self.zenoh_port}", self.cfg.trial.control_timeout_s)
 
     def stop_companion(self) -> None:
         """Between trials: the companion gets ``companion_stop_grace_s`` to exit, then SIGKILL."""

@@ -113,9 +113,13 @@ def fly_ray(
         for h in st.workers:
             if todo:
                 pending[h.actor.run.remote(todo.pop(0))] = h
-        while pending:
-            ready, _ = ray.wait(list(pending), num_returns=1, timeout=0.5)
+        probe_ref = None
+        while pending or probe_ref is not None:
+            ready, _ = ray.wait([*pending, *([probe_ref] if probe_ref is not None else [])], num_returns=1, timeout=0.5)
             for ref in ready:
+                if ref == probe_ref:
+                    st.probe, probe_ref = ray.get(ref), None
+                    continue
                 h = pending.pop(ref)
                 res, h.start_failures, h.startups = ray.get(ref)
                 if res is not None:
@@ -125,8 +129,10 @@ def fly_ray(
                         on_result(res, st)
                 if todo and not st.stop.is_set():
                     pending[h.actor.run.remote(todo.pop(0))] = h
-        if st.cfg.probe.enabled and st.workers:
-            st.probe = ray.get(st.workers[0].actor.probe.remote())
+                elif st.cfg.probe.enabled and not st.stop.is_set() and st.claim_probe():
+                    probe_ref = h.actor.probe.remote()  # the first actor out of trials
+        if st.cfg.probe.enabled and st.workers and not st.stop.is_set() and st.claim_probe():
+            st.probe = ray.get(st.workers[0].actor.probe.remote())  # no trial was left to fly
         ray.get([h.actor.close.remote() for h in st.workers], timeout=60.0)
         for h in st.workers:
             ray.kill(h.actor)

@@ -52,6 +52,14 @@ class CampaignState:
     workers: list[Any] = field(default_factory=list)  # TrialWorker, or the Ray executor's handles
 
     wall_before_s: float = 0.0  # wall time of the runs this one resumes
+    _probe_claimed: bool = False
+    _lock: threading.Lock = field(default_factory=threading.Lock)
+
+    def claim_probe(self) -> bool:
+        """True for the one worker that runs the confidence probe (the first to run out of trials)."""
+        with self._lock:
+            claimed, self._probe_claimed = self._probe_claimed, True
+            return not claimed
 
     def report(self, complete: bool, plots: dict[str, str] | None = None) -> dict[str, Any]:
         return build_report(
@@ -64,7 +72,8 @@ class CampaignState:
 def _worker(
     st: CampaignState, tw: TrialWorker, todo: queue.Queue[TrialStart], done: queue.Queue[TrialResult | None]
 ) -> None:
-    """Run trials until the queue is empty or the campaign stops; worker 0 then runs the probe."""
+    """Run trials until the queue is empty or the campaign stops; the first worker out of trials then
+    runs the probe."""
     name_os_thread(f"gs-worker{tw.pair.worker}")
     try:
         while not st.stop.is_set():
@@ -76,8 +85,8 @@ def _worker(
             if res is None:
                 break  # the children were killed under this trial: it is unfinished, not failed
             done.put(res)
-        if tw.pair.worker == 0 and st.cfg.probe.enabled and not st.stop.is_set():
-            st.probe = tw.probe()
+        if st.cfg.probe.enabled and not st.stop.is_set() and st.claim_probe():
+            st.probe = tw.probe()  # the first worker out of trials: the others are still flying theirs
     except Interrupted:
         pass
     except Exception as exc:  # a bug or a failed probe must not hang the campaign: log it and finish
