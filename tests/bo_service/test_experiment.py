@@ -12,7 +12,7 @@ import time
 from pathlib import Path
 
 import pytest
-from conftest import STUB, journal_records, start_cli
+from conftest import REPO, STUB, cli_env, journal_records, start_cli
 
 from bo_service.__main__ import main
 from bo_service.experiment import run_experiment
@@ -318,7 +318,6 @@ def test_tiny_real_protocol_and_reproduce(tmp_path, monkeypatch, capsys):
     the plumbing of every phase, the probe, the paired seeds, and reproduce against a real record."""
     import subprocess
 
-    from conftest import REPO, cli_env
 
     data = tmp_path / "data"
     gen = [
