@@ -28,6 +28,8 @@ import time
 from collections import defaultdict
 from pathlib import Path
 
+from msgs.profiling import process_tree
+
 ROOT = Path(__file__).resolve().parents[1]
 FRAME_SIM_S = 0.1  # the camera's 10 Hz
 WALL_KEYS = ("wall_time_s", "worker")
@@ -59,7 +61,7 @@ class TreeSampler(threading.Thread):
 
     def run(self) -> None:
         while not self.done.is_set():
-            for pid in _tree(self.root):
+            for pid in process_tree(self.root):
                 role = self.roles.setdefault(pid, _role(pid))
                 try:
                     tids = os.listdir(f"/proc/{pid}/task")
@@ -80,22 +82,6 @@ class TreeSampler(threading.Thread):
         for role, name, s in self.cpu.values():
             out[(role, ZENOH_THREADS.sub("zenoh", name) if ZENOH_THREADS.match(name) else name)] += s
         return dict(out)
-
-
-def _tree(root: int) -> list[int]:
-    kids: dict[int, list[int]] = defaultdict(list)
-    for p in os.listdir("/proc"):
-        if p.isdigit():
-            try:
-                st = Path(f"/proc/{p}/stat").read_text()
-                kids[int(st.rsplit(")", 1)[1].split()[1])].append(int(p))
-            except (OSError, ValueError, IndexError):
-                pass
-    out, i = [root], 0
-    while i < len(out):
-        out += kids.get(out[i], [])
-        i += 1
-    return out
 
 
 def _role(pid: int) -> str:

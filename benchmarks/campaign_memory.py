@@ -21,6 +21,8 @@ import tempfile
 import time
 from pathlib import Path
 
+from msgs.profiling import process_tree
+
 ROOT = Path(__file__).resolve().parents[1]
 PAGE = os.sysconf("SC_PAGE_SIZE")
 
@@ -30,22 +32,6 @@ def _rss_mb(pid: int) -> float:
         return int(Path(f"/proc/{pid}/statm").read_text().split()[1]) * PAGE / 2**20
     except (OSError, IndexError, ValueError):
         return 0.0
-
-
-def _children(pid: int) -> list[int]:
-    kids: dict[int, list[int]] = {}
-    for d in Path("/proc").iterdir():
-        if d.name.isdigit():
-            try:
-                kids.setdefault(int((d / "stat").read_text().rsplit(")", 1)[1].split()[1]), []).append(int(d.name))
-            except (OSError, IndexError, ValueError):
-                continue
-    out, todo = [], [pid]
-    while todo:
-        for c in kids.get(todo.pop(), []):
-            out.append(c)
-            todo.append(c)
-    return out
 
 
 def main() -> int:
@@ -71,7 +57,7 @@ def main() -> int:
             except (OSError, ValueError, KeyError):
                 done = done_seen[-1] if done_seen else 0
             done_seen.append(done)
-            kids = sum(_rss_mb(p) for p in _children(proc.pid))
+            kids = sum(_rss_mb(p) for p in process_tree(proc.pid)[1:])
             samples.append((time.monotonic() - t0, done, _rss_mb(proc.pid), kids))
             time.sleep(0.5)
         errlog.close()

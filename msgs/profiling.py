@@ -20,6 +20,7 @@ import threading
 import time
 from collections.abc import Iterator
 from contextlib import contextmanager
+from pathlib import Path
 
 _PR_SET_NAME = 15
 _libc = None
@@ -65,3 +66,22 @@ class StageClock:
         """Add a ``snapshot()`` from elsewhere (another process's stages)."""
         for k, v in other.items():
             self.add(prefix + k, int(round(float(v["cpu_s"]) * 1e9)), int(v.get("calls", 0)))
+
+
+def process_tree(root_pid: int) -> list[int]:
+    """``root_pid`` and all its descendants, from ``/proc`` (Linux; just the root elsewhere)."""
+    kids: dict[int, list[int]] = {}
+    proc = Path("/proc")
+    if proc.is_dir():
+        for d in proc.iterdir():
+            if d.name.isdigit():
+                try:
+                    ppid = int((d / "stat").read_text().rsplit(")", 1)[1].split()[1])
+                except (OSError, IndexError, ValueError):
+                    continue
+                kids.setdefault(ppid, []).append(int(d.name))
+    out, i = [root_pid], 0
+    while i < len(out):
+        out += kids.get(out[i], [])
+        i += 1
+    return out
