@@ -3,7 +3,7 @@
 trials: 10
 condition: day
 seed: 0
-workers: auto              # SITL+companion pairs: auto = CPU cores + 1 (a pair's frame chain leaves gaps), or 1-10
+workers: auto              # SITL+companion pairs: auto = one per CPU core (the fastest on 2 cores), or 1-10
 clock: lockstep            # realtime | lockstep (lockstep: faster than real time and bit-reproducible)
 model: models/helipad.pt
 out_dir: out/campaign

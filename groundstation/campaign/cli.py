@@ -41,7 +41,7 @@ def build_parser(prog: str = "python -m groundstation campaign") -> argparse.Arg
     ap.add_argument("--condition")
     ap.add_argument("--seed", type=int)
     ap.add_argument("--model", help="detector checkpoint for the companion")
-    ap.add_argument("--workers", type=workers_arg, help="parallel SITL+companion pairs, or 'auto' (default: cores + 1)")
+    ap.add_argument("--workers", type=workers_arg, help="parallel SITL+companion pairs, or 'auto' (default: one per CPU core)")
     ap.add_argument("--clock", choices=["realtime", "lockstep"])
     ap.add_argument("--out", dest="out_dir", help="folder for logs, truth CSVs, .tlogs, plots")
     ap.add_argument("--report", help="report JSON (default OUT/report.json)")

@@ -148,9 +148,9 @@ class CampaignConfig(FrozenConfig):
     condition: str = Field("day", min_length=1, description="weather/lighting condition name")
     seed: int = Field(0, ge=0, le=2**31 - 1, description="campaign seed: starts and per-trial sim seeds")
     workers: int | Literal["auto"] = Field(
-        "auto", description="independent SITL+companion pairs, 1-10, or 'auto': one more than the CPU "
-        "cores this process may use (a pair's frame chain leaves gaps that another pair fills), at most "
-        "the trials",
+        "auto", description="independent SITL+companion pairs, 1-10, or 'auto': one per CPU core this process "
+        "may use (measured on 2 cores: 2 pairs 9.4x by day and 10.9x at night, 3 pairs 9.3x / 9.2x, 4 pairs "
+        "9.5x / 7.9x; docs/performance.md), at most the trials",
     )
     clock: ClockMode = Field(ClockMode.LOCKSTEP, description="SITL clock")
     model: str = Field("models/helipad.pt", min_length=1, description="detector checkpoint for the companion")
@@ -184,11 +184,11 @@ class CampaignConfig(FrozenConfig):
         return self
 
     def worker_count(self) -> int:
-        """The pairs this campaign runs: ``workers``, or for 'auto' cores + 1 (at most the trials and
-        the instances left after ``first_instance``)."""
+        """The pairs this campaign runs: ``workers``, or for 'auto' one per usable core (at most the
+        trials and the instances left after ``first_instance``)."""
         if self.workers != "auto":
             return min(int(self.workers), self.trials)
-        return max(1, min(usable_cpus() + 1, self.trials, MAX_INSTANCES - self.first_instance))
+        return max(1, min(usable_cpus(), self.trials, MAX_INSTANCES - self.first_instance))
 
 
 def load_campaign_config(path: str | Path | None = None, overrides: dict[str, Any] | None = None) -> CampaignConfig:
