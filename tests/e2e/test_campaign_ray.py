@@ -37,13 +37,21 @@ class RayNode:
     """One ``ray start --block`` node, in its own session so that it and its daemons die together."""
 
     def __init__(self, temp_dir: str, log: Path, extra: list[str]) -> None:
+        taken = {int(x) for x in extra if x.isdigit()}
+        ports = []
+        while len(ports) < 6:  # six distinct free ports, none already named in ``extra``
+            p = _free_port()
+            if p not in taken and p not in ports:
+                ports.append(p)
         lo = _free_port()
+        while any(lo <= p <= lo + 40 for p in [*ports, *taken]):  # the workers' range must not overlap them
+            lo = _free_port()
         argv = [
             str(RAY), "start", "--block", "--num-cpus", "1", "--node-ip-address", "127.0.0.1", "--temp-dir", temp_dir,
             "--disable-usage-stats", "--object-store-memory", "200000000",
-            "--node-manager-port", str(_free_port()), "--object-manager-port", str(_free_port()),
-            "--dashboard-agent-grpc-port", str(_free_port()), "--dashboard-agent-listen-port", str(_free_port()),
-            "--runtime-env-agent-port", str(_free_port()), "--metrics-export-port", str(_free_port()),
+            "--node-manager-port", str(ports[0]), "--object-manager-port", str(ports[1]),
+            "--dashboard-agent-grpc-port", str(ports[2]), "--dashboard-agent-listen-port", str(ports[3]),
+            "--runtime-env-agent-port", str(ports[4]), "--metrics-export-port", str(ports[5]),
             "--min-worker-port", str(lo), "--max-worker-port", str(lo + 40), *extra,
         ]  # fmt: skip
         self.log = log.open("w")
