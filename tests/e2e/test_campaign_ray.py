@@ -33,19 +33,23 @@ def _free_port() -> int:
         return s.getsockname()[1]
 
 
+_RESERVED: set[int] = set()  # ports given to the nodes started so far (a worker port is bound only later)
+
+
 class RayNode:
     """One ``ray start --block`` node, in its own session so that it and its daemons die together."""
 
     def __init__(self, temp_dir: str, log: Path, extra: list[str]) -> None:
         taken = {int(x) for x in extra if x.isdigit()}
         ports = []
-        while len(ports) < 6:  # six distinct free ports, none already named in ``extra``
+        while len(ports) < 6:  # six distinct free ports, none named in ``extra`` or given to another node
             p = _free_port()
-            if p not in taken and p not in ports:
+            if p not in taken and p not in ports and p not in _RESERVED:
                 ports.append(p)
         lo = _free_port()
-        while any(lo <= p <= lo + 40 for p in [*ports, *taken]):  # the workers' range must not overlap them
+        while any(lo <= p <= lo + 40 for p in [*ports, *taken, *_RESERVED]):  # the workers' range: clear of them
             lo = _free_port()
+        _RESERVED.update([*ports, *range(lo, lo + 41)])  # the next node's ports stay clear of this one's
         argv = [
             str(RAY), "start", "--block", "--num-cpus", "1", "--node-ip-address", "127.0.0.1", "--temp-dir", temp_dir,
             "--disable-usage-stats", "--object-store-memory", "200000000",
