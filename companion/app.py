@@ -100,6 +100,21 @@ class LatencyLog:
         }
 
 
+def _search_detector(cfg: CompanionConfig, detector):
+    """The tiled search step over ``detector`` (``detector.search_tiles``), None when off; an ensemble has
+    no batched raw candidates to tile, so it searches with the plain detector (logged)."""
+    d = cfg.detector
+    if d.search_tiles == 0:
+        return None
+    if not hasattr(detector, "raw_candidates_batch"):
+        log.warning("detector.search_tiles %d: %s cannot be tiled; searching with the plain detector",
+                    d.search_tiles, type(detector).__name__)  # fmt: skip
+        return None
+    from companion.perception.tiled import TiledDetector
+
+    return TiledDetector(detector, d.search_tiles, conf_threshold=d.search_min_confidence)
+
+
 class Runtime:
     def __init__(self, cfg: CompanionConfig, detector, stats_path: Path | None = None):
         self.cfg = cfg
@@ -128,6 +143,9 @@ class Runtime:
         self.frames_before_command = 0
         self.pose_timeouts = 0  # frames steered on older telemetry after pose_wait_s
         self.stages = StageClock()  # thread CPU per stage (benchmarks/campaign.py)
+        self.search = _search_detector(cfg, detector)  # the acquisition's tiled search step, or None
+        self.search_frames = 0  # frames that went through the search step
+        self._target: Track | None = None  # the previous frame's target
         self.startup_cpu_s: float | None = None  # process CPU when the first 'land' was taken
 
     async def run(self) -> None:
@@ -174,7 +192,7 @@ class Runtime:
         if src is not None:
             summary.update(frames_received=src.stats.received, frames_dropped=src.stats.dropped,
                            frames_before_command=self.frames_before_command,
-                           pose_timeouts=self.pose_timeouts)  # fmt: skip
+                           pose_timeouts=self.pose_timeouts, search_frames=self.search_frames)  # fmt: skip
         stages = {"loop": self.stages.snapshot()}
         if src is not None and hasattr(src, "stages"):
             stages["camera"] = src.stages.snapshot()
@@ -230,6 +248,7 @@ class Runtime:
             # a new landing starts afresh: no track, and the first frame's dt is nominal
             self.sort.reset()
             self.selector.reset()
+            self._target = None
             self._last_stamp_us = None
             self._frames_after = time.monotonic()  # a frame that came before the command is not this landing's
             return None
@@ -296,10 +315,21 @@ class Runtime:
             return self.cfg.camera.nominal_period_s
         return (frame.stamp_us - last) * 1e-6
 
-    def _detect(self, image_bgr: np.ndarray):
-        """Vision thread: the detector, its thread CPU counted as the ``detect`` stage."""
+    def _detect(self, image_bgr: np.ndarray, search: bool = False):
+        """Vision thread: the detector (or the search step), its thread CPU counted as the ``detect`` stage."""
         with self.stages.stage("detect"):
-            return self.detector.detect(image_bgr)
+            return (self.search if search else self.detector).detect(image_bgr)
+
+    def _searching(self) -> bool:
+        """The search step runs while no target is tracked, or while the target is too small for the
+        plain detector (near the top of the start box), so a pad found by the crops is not lost again."""
+        if self.search is None:
+            return False
+        t = self._target
+        if t is None:
+            return True
+        b = t.box_xyxy_px
+        return min(b[2] - b[0], b[3] - b[1]) < self.cfg.detector.search_below_px
 
     async def _perceive(self, frame: DecodedFrame | None) -> Perception:
         if frame is None:
@@ -312,7 +342,11 @@ class Runtime:
             log.debug("frame %d: no telemetry at its stamp yet; using the newest", frame.seq)
         t1 = time.monotonic()
         try:
-            dets = await asyncio.get_running_loop().run_in_executor(self.vision, self._detect, frame.image_bgr)
+            search = self._searching()
+            self.search_frames += search
+            dets = await asyncio.get_running_loop().run_in_executor(
+                self.vision, self._detect, frame.image_bgr, search
+            )
             self.latency.stage_s["pose_wait"].append(t1 - t0)
             self.latency.stage_s["detect"].append(time.monotonic() - t1)
         except Exception:
@@ -327,6 +361,7 @@ class Runtime:
             tracks = self.sort.update(keep)
             k = frame.intrinsics
             target = self.selector.select(tracks, (k.cx, k.cy))
+        self._target = target
         self._publish_detections(frame, keep, target)
         return Perception(frame=True, camera_stale=False, target=target, intrinsics=k)
 

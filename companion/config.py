@@ -61,11 +61,29 @@ class DetectorConfig(FrozenConfig):
     num_threads: int = Field(
         1, ge=1, le=64, description="torch threads for inference; 1 on a shared 2-core computer (2 spin)"
     )
+    search_tiles: int = Field(
+        2, ge=0, le=4, description="while nothing is tracked (or the target is smaller than search_below_px), "
+        "detect on the whole frame plus search_tiles x search_tiles overlapping crops in one batch "
+        "(companion/perception/tiled.py; 2: a pad 120 m below at ~28 px instead of 16 px); 0 = off",
+    )
+    search_min_confidence: float = Field(
+        0.5, ge=0, le=1, description="the search step's own score floor (more crops see more clutter)"
+    )
+    search_below_px: float = Field(
+        48.0, ge=0, le=10000, description="a target narrower than this (in frame pixels; 48 px is a 20 m "
+        "pad ~95 m below through 90 deg on 448 px) is still searched for with the crops [px]",
+    )
     runtime: Literal["torch", "onnx"] = Field(
         "torch", description="inference runtime for a .pt checkpoint: torch, or onnx (the same weights "
         "exported once to ONNX, cached by their sha256, and run by onnxruntime: raw outputs within 1e-5 of "
         "torch's, about a third less CPU per frame)",
     )
+
+    @model_validator(mode="after")
+    def _search_tiles_valid(self) -> DetectorConfig:
+        if self.search_tiles == 1:
+            raise ValueError("search_tiles must be 0 (off) or >= 2 (1 is the plain detector)")
+        return self
 
 
 class TrackerConfig(FrozenConfig):
@@ -120,10 +138,18 @@ class MissionConfig(FrozenConfig):
         2.0, ge=0, le=60, description="after a refused offboard start, hold this long before retrying [s]"
     )
     acquire_hold_s: float = Field(
-        2.0, ge=0, le=60, description="hold this long before climbing to search [s]"
+        2.0, ge=0, le=60, description="with nothing seen, hold this long before moving to search_height_m [s]"
     )
-    search_climb_m_s: float = Field(1.0, gt=0, le=10, description="climb rate while searching [m/s]")
-    max_search_height_m: float = Field(120.0, gt=1, le=1000, description="stop climbing here [m]")
+    search_height_m: float = Field(
+        60.0, gt=1, le=1000, description="height the search climbs or descends to and holds: the lens's "
+        "view there covers the start box (+-40 m at 90 deg) and the detector still sees the pad at night [m]",
+    )
+    search_speed_m_s: float = Field(
+        1.5, gt=0, le=10, description="vertical speed while moving to search_height_m, up or down [m/s]"
+    )
+    search_height_tol_m: float = Field(
+        1.0, ge=0, le=50, description="within this of search_height_m the search holds its height [m]"
+    )
     lost_after_s: float = Field(1.0, gt=0, le=30, description="no confirmed target for this long -> lost [s]")
     blind_final_max_height_m: float = Field(
         30.0, ge=0, le=200, description="target lost while aligned below this height -> final descent [m]"

@@ -6,12 +6,12 @@
          the pad overflows the frame) -> land (autopilot LAND) -> done
 
 Failsafes: target unseen -> stop and hold; unseen for ``lost_after_s`` -> back to acquire, which holds
-``acquire_hold_s`` then climbs to reacquire (except below ``blind_final_max_height_m`` with the last
-measurement aligned: a pad that grew too big for the detector starts the final descent on the last
-estimate); camera stale or detector error -> FAILSAFE_HOLD (zero
-velocity, offboard kept) until frames and detections return, then acquire again (the final descent
-needs no camera and carries on); link lost -> wait link, and the landing resumes after reconnection;
-'abort' or the pilot leaving offboard -> autopilot Hold, ABORTED (a new 'land' restarts).
+``acquire_hold_s`` then climbs or descends to ``search_height_m`` and holds there (except below
+``blind_final_max_height_m`` with the last measurement aligned: a pad that grew too big for the
+detector starts the final descent on the last estimate); camera stale or detector error ->
+FAILSAFE_HOLD (zero velocity, offboard kept) until frames and detections return, then acquire again
+(the final descent needs no camera and carries on); link lost -> wait link, and the landing resumes
+after reconnection; 'abort' or the pilot leaving offboard -> autopilot Hold, ABORTED (a new 'land' restarts).
 
 ``step`` is called once per camera frame and also when the camera times out, with the autopilot's time
 ``t_s``; it returns a ``Decision``: the phase, the autopilot actions to perform (awaited, in order,
@@ -253,11 +253,20 @@ class Mission:
             self._go(Phase.TRACK, v.t_s)
             return self._track(v, err, dt_s)
         searching = elapsed_s(v.t_s, max(self._t_phase, self.progress.t_seen_s)) >= self.cfg.acquire_hold_s
-        below_ceiling = v.height_m is None or v.height_m < self.cfg.max_search_height_m
-        climb = self.cfg.search_climb_m_s if searching and below_ceiling else 0.0
+        climb = self._search_climb(v.height_m) if searching else 0.0
         return Decision(
             self.phase, vel_ned_m_s=self.controller.hold(dt_s, climb), reason="searching" if climb else None
         )
+
+    def _search_climb(self, height_m: float | None) -> float:
+        """Vertical speed (up > 0) toward ``search_height_m``: a pad that is too small from the top of the
+        box is looked for lower down, one lost low is looked for higher up; 0 within the tolerance."""
+        if height_m is None:
+            return 0.0
+        gap = self.cfg.search_height_m - height_m
+        if abs(gap) <= self.cfg.search_height_tol_m:
+            return 0.0
+        return math.copysign(min(self.cfg.search_speed_m_s, abs(gap)), gap)
 
     def _on_track(self, v: VehicleView, p: Perception, dt_s: float) -> Decision:
         if (d := self._camera_failsafe(v, p, dt_s)) is not None:

@@ -42,8 +42,9 @@ mission:
   takeoff_done_frac: 0.9
   offboard_retry_s: 2.0
   acquire_hold_s: 2.0
-  search_climb_m_s: 1.0
-  max_search_height_m: 120.0
+  search_height_m: 60.0     # nothing seen: climb or descend to here (the view covers the start box)
+  search_speed_m_s: 1.5
+  search_height_tol_m: 1.0
   lost_after_s: 1.0
   blind_final_max_height_m: 30.0  # lost this low while aligned: final descent on the last pad estimate
   final_handover_height_m: 30.0   # aligned this low: final descent on the pad estimate (the detector is weak

@@ -94,7 +94,7 @@ def in_track(m, pos):
 
 
 def test_target_lost_holds_then_climbs_to_reacquire():
-    m = mission(lost_after_s=1.0, acquire_hold_s=2.0, search_climb_m_s=1.0)
+    m = mission(lost_after_s=1.0, acquire_hold_s=2.0, search_speed_m_s=1.0)
     pos = np.array([3.0, 0.0, -40.0])
     in_track(m, pos)
     d = m.step(view(0.3, pos, offboard=True), seen(pos, coasting=1), 0.1)  # coasting is not a measurement

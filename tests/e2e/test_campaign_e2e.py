@@ -21,6 +21,7 @@ from pymavlink import mavutil
 
 from groundstation.campaign.link import peer_config
 from msgs import CompanionStatus, Keys
+from msgs.profiling import process_tree
 
 pytestmark = pytest.mark.e2e
 
@@ -42,24 +43,6 @@ def _cmd(out: Path, trials: int, workers: int, extra: list[str] = ()) -> list[st
     return cmd
 
 
-def _children(pid: int) -> list[int]:
-    """All descendants of ``pid`` (from /proc)."""
-    kids: dict[int, list[int]] = {}
-    for d in Path("/proc").iterdir():
-        if d.name.isdigit():
-            try:
-                ppid = int((d / "stat").read_text().rsplit(")", 1)[1].split()[1])
-            except (OSError, IndexError, ValueError):
-                continue
-            kids.setdefault(ppid, []).append(int(d.name))
-    out, todo = [], [pid]
-    while todo:
-        for c in kids.get(todo.pop(), []):
-            out.append(c)
-            todo.append(c)
-    return out
-
-
 def _cmdline(pid: int) -> list[str]:
     try:
         return Path(f"/proc/{pid}/cmdline").read_bytes().decode().split("\0")
@@ -76,7 +59,7 @@ class Campaign:
         self.pids_seen: dict[int, list[str]] = {}  # pid -> its command line, to never kill a reused pid
 
     def descendants(self) -> list[int]:
-        pids = _children(self.proc.pid)
+        pids = process_tree(self.proc.pid)[1:]  # its descendants
         for p in pids:
             self.pids_seen.setdefault(p, _cmdline(p))
         return pids
