@@ -113,6 +113,29 @@ def test_target_lost_holds_then_climbs_to_reacquire():
     assert d.phase is Phase.TRACK
 
 
+def test_search_from_the_top_of_the_box_descends_to_the_search_height_and_holds():
+    m = mission({"max_descent_speed_m_s": 2.0}, auto_land=True, acquire_hold_s=2.0, search_height_m=60.0,
+                search_speed_m_s=1.5)
+    pos = np.array([9.0, -3.0, -119.0])
+    m.step(view(0.0, pos), NOTHING, 0.1)
+    m.step(view(0.1, pos), NOTHING, 0.1)
+    assert m.phase is Phase.ACQUIRE
+    t, vz = 0.2, []
+    while t < 120.0:
+        d = m.step(view(t, pos, offboard=True), NOTHING, 0.1)
+        assert d.phase is Phase.ACQUIRE and np.linalg.norm(d.vel_ned_m_s[:2]) < 1e-9
+        if t < 2.0:
+            assert d.vel_ned_m_s[2] <= 1e-9 and d.reason is None  # the hold first: nothing seen yet
+        vz.append(d.vel_ned_m_s[2])
+        pos = pos + d.vel_ned_m_s * 0.1
+        t += 0.1
+    assert max(vz) == pytest.approx(1.5, abs=1e-6)  # down (NED +z) at the search speed, never faster
+    assert abs(-pos[2] - 60.0) <= MissionConfig().search_height_tol_m + 0.2  # and it stays there
+    assert abs(d.vel_ned_m_s[2]) < 1e-6 and d.reason is None
+    d = m.step(view(t, pos, offboard=True), seen(pos), 0.1)
+    assert d.phase is Phase.TRACK
+
+
 def test_camera_stale_holds_and_resumes():
     m = mission()
     pos = np.array([3.0, 0.0, -40.0])

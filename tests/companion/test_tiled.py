@@ -58,3 +58,19 @@ def test_the_search_has_its_own_score_floor(detector):
     high = TiledDetector(detector, 2, conf_threshold=0.6).raw_candidates(img)[1]
     assert np.all(high >= 0.6) and len(high) <= len(low)
     assert np.any(low < 0.6)  # the low floor lets clutter through that the high one drops
+
+
+def test_the_companion_searches_with_the_tiles_until_a_big_enough_target_is_tracked(detector):
+    from companion.app import _search_detector
+    from companion.config import load_companion_config
+    from companion.perception.detector import EnsembleDetector
+    from msgs.config import ConfigError
+
+    cfg = load_companion_config(None, {})
+    search = _search_detector(cfg, detector)
+    assert isinstance(search, TiledDetector) and search.tiles == cfg.detector.search_tiles
+    assert search.conf_threshold == cfg.detector.search_min_confidence
+    assert _search_detector(load_companion_config(None, {"detector.search_tiles": 0}), detector) is None
+    assert _search_detector(cfg, EnsembleDetector([detector, detector], detector.cfg)) is None  # logged
+    with pytest.raises(ConfigError, match="search_tiles"):
+        load_companion_config(None, {"detector.search_tiles": 1})
