@@ -92,9 +92,9 @@ def _free_port() -> int:
 
 
 def bench_latency(frames: int, rate_hz: float) -> dict:
-    import zenoh
-
     from msgs.camera import CameraFrame
+    from msgs.keys import Keys
+    from msgs.zenoh_session import connect_peer
 
     port = _free_port()
     with tempfile.TemporaryDirectory() as tmp:
@@ -132,13 +132,9 @@ def bench_latency(frames: int, rate_hz: float) -> dict:
             if len(lat_ms) >= frames:
                 done.set()
 
-        conf = zenoh.Config()
-        conf.insert_json5("mode", '"peer"')
-        conf.insert_json5("scouting/multicast/enabled", "false")
-        conf.insert_json5("connect/endpoints", f'["tcp/127.0.0.1:{port}"]')
         try:
-            with zenoh.open(conf) as session:
-                sub = session.declare_subscriber("vtol/6/camera/down/image", on_sample)
+            with connect_peer(f"tcp/127.0.0.1:{port}") as session:
+                sub = session.declare_subscriber(Keys.for_instance(5).camera_image, on_sample)
                 done.wait(timeout=60 + frames / rate_hz)
                 sub.undeclare()
         finally:
@@ -157,12 +153,12 @@ def bench_latency(frames: int, rate_hz: float) -> dict:
 
 def bench_pose_latency(frames: int, pose_rate_hz: float = 30.0) -> dict:
     """MAVLink pose sent -> frame received, p50/p99 (ms), against the camera server as a real process."""
-    import zenoh
-
     os.environ.setdefault("MAVLINK20", "1")
     from pymavlink import mavutil
 
     from msgs.camera import CameraFrame
+    from msgs.keys import Keys
+    from msgs.zenoh_session import connect_peer
 
     zport = _free_port()
     with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as u:
@@ -179,17 +175,13 @@ def bench_pose_latency(frames: int, pose_rate_hz: float = 30.0) -> dict:
         while srv.stdout.readline().strip() != "CAMERA READY":
             if srv.poll() is not None:
                 raise RuntimeError("camera server did not start")
-        conf = zenoh.Config()
-        conf.insert_json5("mode", '"peer"')
-        conf.insert_json5("scouting/multicast/enabled", "false")
-        conf.insert_json5("connect/endpoints", f'["tcp/127.0.0.1:{zport}"]')
-        with zenoh.open(conf) as session:
+        with connect_peer(f"tcp/127.0.0.1:{zport}") as session:
 
             def on_sample(s):
                 fr = CameraFrame.from_wire(s.payload.to_bytes(), s.attachment.to_bytes())
                 got.append((fr.header.stamp_us, time.perf_counter()))
 
-            sub = session.declare_subscriber("vtol/6/camera/down/image", on_sample)
+            sub = session.declare_subscriber(Keys.for_instance(5).camera_image, on_sample)
             time.sleep(1.0)
             ap = mavutil.mavlink_connection(f"udpout:127.0.0.1:{mport}", source_system=1, dialect="common")
             n_poses = int(frames * pose_rate_hz / 10.0) + 10

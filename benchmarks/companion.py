@@ -30,8 +30,8 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from companion.camera import decode_payload  # noqa: E402
-from companion.zenoh_io import open_session  # noqa: E402
 from msgs import CameraFrame, Keys  # noqa: E402
+from msgs.zenoh_session import connect_peer  # noqa: E402
 
 TARGET_P99_MS = 50.0
 
@@ -82,7 +82,7 @@ def run_pair(model: Path, duration_s: float, workdir: Path) -> tuple[dict, list[
     frames: list[CameraFrame] = []
     try:
         wait_for(sitl_log, "SITL READY", sitl, 180.0)
-        session = open_session(f"tcp/127.0.0.1:{zen}")
+        session = connect_peer(f"tcp/127.0.0.1:{zen}")
         session.declare_subscriber(
             Keys.for_instance(0).camera_image,
             lambda s: frames.append(CameraFrame.from_wire(s.payload.to_bytes(), s.attachment.to_bytes())),

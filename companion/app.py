@@ -29,7 +29,6 @@ from companion.control.geometry import yaw_of
 from companion.link import AutopilotLink
 from companion.mission import IDLE_TICK_PHASES, Action, Decision, Mission, Perception, VehicleView
 from companion.tracking import Sort, TargetSelector, Track
-from companion.zenoh_io import open_session
 from msgs import (
     CompanionCommand,
     CompanionStatus,
@@ -42,6 +41,7 @@ from msgs import (
 from msgs.companion import CompanionOp, FrameDetections
 from msgs.lockstep import as_f32
 from msgs.profiling import StageClock, name_os_thread
+from msgs.zenoh_session import connect_peer
 
 log = logging.getLogger(__name__)
 
@@ -150,7 +150,7 @@ class Runtime:
 
     async def run(self) -> None:
         loop = asyncio.get_running_loop()
-        self.session = open_session(self.zenoh_endpoint)
+        self.session = connect_peer(self.zenoh_endpoint)
         try:
             self.source = self._make_source()
             self.source.start(loop)

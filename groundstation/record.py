@@ -22,6 +22,7 @@ import zenoh
 from msgs.camera import CameraFrame
 from msgs.errors import MessageError
 from msgs.keys import Keys, instance_ports
+from msgs.zenoh_session import connect_peer
 
 log = logging.getLogger(__name__)
 
@@ -33,14 +34,6 @@ class RecordResult:
     received: int
     rejected: int
     elapsed_s: float
-
-
-def _zenoh_config(connect: str) -> zenoh.Config:
-    conf = zenoh.Config()
-    conf.insert_json5("mode", '"peer"')
-    conf.insert_json5("scouting/multicast/enabled", "false")
-    conf.insert_json5("connect/endpoints", f'["{connect}"]')
-    return conf
 
 
 def record(session: zenoh.Session, key: str, out: Path, count: int | None, duration_s: float) -> RecordResult:
@@ -108,7 +101,7 @@ def main(argv: list[str]) -> int:
         return 2
     connect = args.zenoh_connect or ports.zenoh_endpoint
     key = Keys.for_instance(args.instance).camera_image
-    with zenoh.open(_zenoh_config(connect)) as session:
+    with connect_peer(connect) as session:
         print(f"RECORDING {key} from {connect}", flush=True)
         res = record(session, key, args.out, args.count, args.duration_s)
     rate = res.received / res.elapsed_s if res.elapsed_s > 0 else 0.0

@@ -7,7 +7,6 @@ for the trial monitor; companion status keeps the latest value and, while a prob
 
 from __future__ import annotations
 
-import json
 import logging
 import queue
 import threading
@@ -24,21 +23,13 @@ from msgs import (
     SimTruth,
 )
 from msgs.companion import CompanionOp
+from msgs.zenoh_session import connect_peer
 
 log = logging.getLogger(__name__)
 
 
 class LinkError(RuntimeError):
     """A query got no reply, or a reply that does not decode."""
-
-
-def peer_config(connect: str) -> zenoh.Config:
-    conf = zenoh.Config()
-    conf.insert_json5("mode", json.dumps("peer"))
-    conf.insert_json5("scouting/multicast/enabled", "false")
-    conf.insert_json5("listen/endpoints", json.dumps(["tcp/127.0.0.1:0"]))
-    conf.insert_json5("connect/endpoints", json.dumps([connect]))
-    return conf
 
 
 class VehicleLink:
@@ -50,7 +41,7 @@ class VehicleLink:
         self._status: CompanionStatus | None = None
         self._status_log: list[CompanionStatus] | None = None
         self.bad_samples = 0
-        self._session = zenoh.open(peer_config(connect))
+        self._session = connect_peer(connect)
         self._subs = [
             self._session.declare_subscriber(keys.sim_truth, self._on_truth),
             self._session.declare_subscriber(keys.companion_status, self._on_status),

@@ -63,17 +63,16 @@ def summarise(path: Path) -> list[dict]:
 
 def serve_live(args: argparse.Namespace, stop: threading.Event) -> dict[str, int]:
     import foxglove
-    import zenoh
 
-    from groundstation.campaign.link import peer_config
     from groundstation.recording.recorder import Recorder
+    from msgs.zenoh_session import connect_peer
 
     keys = Keys.for_instance(args.instance)
     endpoint = args.zenoh_connect or instance_ports(args.instance).zenoh_endpoint
     ctx = foxglove.Context()
     server = foxglove.start_server(name="vtol-landing", host=args.host, port=args.port, context=ctx)
     writer = foxglove.open_mcap(args.out, allow_overwrite=True, context=ctx) if args.out else None
-    session = zenoh.open(peer_config(endpoint))
+    session = connect_peer(endpoint)
     rec = Recorder(session, keys, ctx)
     print(f"view: serving {keys.prefix} from {endpoint} on ws://{args.host}:{server.port}", flush=True)
     deadline = time.monotonic() + args.duration_s if args.duration_s is not None else None

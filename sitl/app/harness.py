@@ -93,14 +93,13 @@ class SimLink:
     """A Zenoh peer connected to a SITL: collects ``sim/truth``, sends ``sim/control`` requests."""
 
     def __init__(self, endpoint: str, vehicle_id: int = 1) -> None:
-        import zenoh
 
         from msgs.keys import Keys
         from msgs.sim import SimTruth
-        from sitl.app.zenoh_io import peer_config
+        from msgs.zenoh_session import connect_peer
 
         self.keys = Keys.for_vehicle(vehicle_id)
-        self.session = zenoh.open(peer_config([], [endpoint]))
+        self.session = connect_peer(endpoint, listen=None)
         self.truths: list[SimTruth] = []
         self._lock = threading.Lock()
 

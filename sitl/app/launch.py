@@ -6,8 +6,9 @@ from __future__ import annotations
 import logging
 
 from msgs.keys import InstancePorts, Keys
+from msgs.zenoh_session import ZenohError
 from sitl.app.config import SitlConfig
-from sitl.app.zenoh_io import SitlZenoh, ZenohError
+from sitl.app.zenoh_io import SitlZenoh
 from sitl.mavlink.endpoint import MavlinkEndpoint
 from sitl.mavlink.link import LinkError, MavLink, read_signing_key
 from sitl.mavlink.telemetry import Home

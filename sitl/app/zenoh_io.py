@@ -4,7 +4,6 @@ subscriber feeding the lockstep gate."""
 
 from __future__ import annotations
 
-import json
 import logging
 import queue
 from collections.abc import Callable
@@ -15,22 +14,9 @@ from msgs.errors import MessageError
 from msgs.keys import Keys
 from msgs.lockstep import FrameAck
 from msgs.sim import SimControlReply, SimControlRequest
+from msgs.zenoh_session import open_peer
 
 log = logging.getLogger(__name__)
-
-
-class ZenohError(RuntimeError):
-    """The session could not be opened (port in use, bad endpoint); the message names the endpoint."""
-
-
-def peer_config(listen: list[str], connect: list[str]) -> zenoh.Config:
-    """Peer mode, multicast scouting off, explicit endpoints only (DESIGN.md: loopback by default)."""
-    conf = zenoh.Config()
-    conf.insert_json5("mode", '"peer"')
-    conf.insert_json5("scouting/multicast/enabled", "false")
-    conf.insert_json5("listen/endpoints", json.dumps(listen))
-    conf.insert_json5("connect/endpoints", json.dumps(connect))
-    return conf
 
 
 class SitlZenoh:
@@ -38,10 +24,7 @@ class SitlZenoh:
         self, keys: Keys, listen_endpoint: str, connect: list[str], on_ack: Callable[[FrameAck], None]
     ) -> None:
         self.keys = keys
-        try:
-            self.session = zenoh.open(peer_config([listen_endpoint], connect))
-        except zenoh.ZError as exc:
-            raise ZenohError(f"Zenoh: cannot listen on {listen_endpoint} ({exc})") from None
+        self.session = open_peer([listen_endpoint], connect)  # ZenohError names the endpoint
         self._truth = self.session.declare_publisher(keys.sim_truth)
         self._camera = self.session.declare_publisher(
             keys.camera_image, congestion_control=zenoh.CongestionControl.DROP, express=True

@@ -163,9 +163,8 @@ def grid(args) -> int:
 
 
 def publish_cmd(args) -> int:
-    import zenoh
-
-    from sitl.camera.publish import PublishPlan, key_for_instance, publish, zenoh_config
+    from msgs.zenoh_session import open_peer
+    from sitl.camera.publish import PublishPlan, key_for_instance, publish
 
     cam = _camera(args, args.condition)
     n, e, d, roll, pitch, yaw = args.pose
@@ -179,7 +178,7 @@ def publish_cmd(args) -> int:
         args.wall_stamps,
         args.wait_subscriber_s,
     )
-    with zenoh.open(zenoh_config(listen=args.zenoh_listen)) as session:
+    with open_peer(listen=[args.zenoh_listen]) as session:
         print("CAMERA READY", flush=True)
         sent = publish(cam, session, plan)
     print(f"published {sent} frames on {plan.key}", flush=True)

@@ -21,18 +21,6 @@ from sitl.camera.renderer import Camera
 log = logging.getLogger(__name__)
 
 
-def zenoh_config(listen: str | None = None, connect: str | None = None) -> zenoh.Config:
-    """Peer config on explicit endpoints only (no multicast scouting), as every process of the project uses."""
-    conf = zenoh.Config()
-    conf.insert_json5("mode", '"peer"')
-    conf.insert_json5("scouting/multicast/enabled", "false")
-    if listen:
-        conf.insert_json5("listen/endpoints", f'["{listen}"]')
-    if connect:
-        conf.insert_json5("connect/endpoints", f'["{connect}"]')
-    return conf
-
-
 @dataclass(frozen=True)
 class PublishPlan:
     """What to publish: ``frames`` frames at ``rate_hz`` (wall clock) from a pose that descends at

@@ -262,7 +262,7 @@ class CameraServer:
         import zenoh
         from pymavlink import mavutil
 
-        from sitl.camera.publish import zenoh_config
+        from msgs.zenoh_session import open_peer
         from sitl.camera.renderer import Camera
 
         self.cfg = cfg
@@ -276,7 +276,7 @@ class CameraServer:
             cfg.pose_from, source_system=255, source_component=191, dialect="common"
         )
         try:
-            self.session = zenoh.open(zenoh_config(listen=f"tcp/{cfg.zenoh_host}:{port}"))
+            self.session = open_peer(listen=[f"tcp/{cfg.zenoh_host}:{port}"])
         except Exception:
             self.conn.close()
             raise

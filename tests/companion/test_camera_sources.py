@@ -5,12 +5,11 @@ from concurrent.futures import ThreadPoolExecutor
 import cv2
 import numpy as np
 import pytest
-import zenoh
 
 from companion.camera import OpenCvCameraSource, ZenohCameraSource, parse_source
 from companion.config import CameraConfig
-from companion.zenoh_io import open_session, session_config
 from msgs import CameraHeader
+from msgs.zenoh_session import connect_peer, open_peer
 
 KEY = "vtol/1/camera/down/image"
 
@@ -30,8 +29,8 @@ def header(seq, w=64, h=48, encoding="jpeg"):
 @pytest.fixture
 def link(tcp_port):
     endpoint = f"tcp/127.0.0.1:{tcp_port}"
-    pub = zenoh.open(session_config([], [endpoint]))
-    sub = open_session(endpoint)
+    pub = open_peer(listen=[endpoint])
+    sub = connect_peer(endpoint)
     executor = ThreadPoolExecutor(1)
     try:
         yield pub, sub, executor

@@ -16,12 +16,11 @@ import time
 from pathlib import Path
 
 import pytest
-import zenoh
 from pymavlink import mavutil
 
-from groundstation.campaign.link import peer_config
 from msgs import CompanionStatus, Keys
 from msgs.profiling import process_tree
+from msgs.zenoh_session import connect_peer
 
 pytestmark = pytest.mark.e2e
 
@@ -134,7 +133,7 @@ def test_two_trial_campaign_end_to_end(tmp_path):
 def _wait_phase(zenoh_port: int, phases: set[str], timeout_s: float) -> str | None:
     keys = Keys.for_instance(0)
     seen: list[str] = []
-    with zenoh.open(peer_config(f"tcp/127.0.0.1:{zenoh_port}")) as s:
+    with connect_peer(f"tcp/127.0.0.1:{zenoh_port}") as s:
         sub = s.declare_subscriber(keys.companion_status, lambda smp: seen.append(
             CompanionStatus.decode(smp.payload.to_bytes()).phase.value))
         deadline = time.monotonic() + timeout_s

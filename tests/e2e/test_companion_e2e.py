@@ -28,7 +28,6 @@ import pytest
 import yaml
 import zenoh
 
-from companion.zenoh_io import open_session
 from msgs import (
     CompanionCommand,
     CompanionPhase,
@@ -40,6 +39,7 @@ from msgs import (
     SimTruth,
 )
 from msgs.companion import CompanionOp
+from msgs.zenoh_session import connect_peer
 
 pytestmark = pytest.mark.e2e
 log = logging.getLogger(__name__)
@@ -119,7 +119,7 @@ class Stack:
                "--gcs-port", str(self.gcs_port), "--zenoh-port", str(self.zenoh_port)]  # fmt: skip
         self.procs["sitl"] = sitl = Proc("sitl", cmd, self.logdir)
         sitl.wait_for_line("SITL READY", 180.0)
-        self.session = open_session(f"tcp/127.0.0.1:{self.zenoh_port}")
+        self.session = connect_peer(f"tcp/127.0.0.1:{self.zenoh_port}")
         self.session.declare_subscriber(KEYS.sim_truth, self._on_truth)
         self.session.declare_subscriber(KEYS.companion_status, self._on_status)
 

@@ -27,8 +27,8 @@ from pymavlink import mavutil  # noqa: E402
 from msgs.camera import CameraFrame  # noqa: E402
 from msgs.keys import Keys  # noqa: E402
 from msgs.sim import SimTruth  # noqa: E402
+from msgs.zenoh_session import connect_peer  # noqa: E402
 from sitl.camera.geometry import euler_to_quat  # noqa: E402
-from sitl.camera.publish import zenoh_config  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[2]
 KEYS = Keys.for_instance(0)
@@ -79,7 +79,7 @@ class Frames:
     """A Zenoh peer connected to an endpoint: every camera frame (wall receipt time, header) and truth."""
 
     def __init__(self, endpoint: str) -> None:
-        self.session = zenoh.open(zenoh_config(connect=endpoint))
+        self.session = connect_peer(endpoint)
         self.frames: list[tuple[float, CameraFrame]] = []
         self.truths: list[SimTruth] = []
         self.lock = threading.Lock()
