@@ -26,10 +26,10 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from bo_service.config import load_study_config  # noqa: E402
-from bo_service.journal import Study  # noqa: E402
+from bo_service.journal import StudyStore  # noqa: E402
 from bo_service.objectives import synthetic_job  # noqa: E402
 from bo_service.optimiser import Observation, plan_batch  # noqa: E402
-from bo_service.study import run_study  # noqa: E402
+from bo_service.runner import run_study  # noqa: E402
 
 
 def _observations(cfg, n: int) -> list[Observation]:
@@ -56,7 +56,7 @@ def overhead(repeats: int) -> dict:
         out[f"suggest_s_n{n}"] = statistics.median(times)
     with tempfile.TemporaryDirectory(prefix="bench_bo_") as tmp:
         run_study(Path(tmp) / "s", None, {"objective": "synthetic", "iterations": 30, "baseline": False})
-        study = Study(Path(tmp) / "s")
+        study = StudyStore(Path(tmp) / "s")
         t0 = time.perf_counter()
         rec = study.read().ordered_evals()[-1]
         out["journal_rebuild_s_35"] = time.perf_counter() - t0
@@ -82,7 +82,7 @@ def real_iteration(args: argparse.Namespace) -> dict:
         t0 = time.perf_counter()
         run_study(Path(tmp) / "s", None, over)
         wall = time.perf_counter() - t0
-        rec = Study(Path(tmp) / "s").read().ordered_evals()[0]
+        rec = StudyStore(Path(tmp) / "s").read().ordered_evals()[0]
     cond = rec["conditions"][args.condition]
     return {
         "iteration_wall_s": wall,

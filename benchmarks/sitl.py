@@ -23,11 +23,12 @@ from pathlib import Path
 # This file is named like the package it measures: drop its own folder from the path so that
 # ``import sitl`` finds the package, not this script.
 sys.path[:] = [p for p in sys.path if Path(p or ".").resolve() != Path(__file__).resolve().parent]
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # the repository, for tests.sitl_harness
 
 from msgs import CameraFrame, FrameAck  # noqa: E402
 from sitl.app.config import load_sitl_config  # noqa: E402
-from sitl.app.harness import SimLink, SitlProcessHandle  # noqa: E402
 from sitl.mavlink import client as mc  # noqa: E402
+from tests.sitl_harness import SimLink, SitlProcessHandle  # noqa: E402
 
 
 def realtime_run(duration_s: float, camera: bool) -> dict:

@@ -95,7 +95,7 @@ def _overrides(args: argparse.Namespace) -> dict[str, Any]:
 
 def _cmd_run(args: argparse.Namespace) -> int:
     from bo_service.landing import JobError
-    from bo_service.study import run_study
+    from bo_service.runner import run_study
 
     try:
         outcome = run_study(args.study, args.config, _overrides(args))
@@ -111,9 +111,9 @@ def _cmd_run(args: argparse.Namespace) -> int:
 
 def _cmd_status(args: argparse.Namespace) -> int:
     from bo_service.analysis import status
-    from bo_service.journal import Study
+    from bo_service.journal import StudyStore
 
-    st = status(Study(args.study))
+    st = status(StudyStore(args.study))
     if args.json:
         print(json.dumps(st, indent=2, default=str))
         return 0
@@ -135,9 +135,9 @@ def _cmd_status(args: argparse.Namespace) -> int:
 
 def _cmd_best(args: argparse.Namespace) -> int:
     from bo_service.analysis import best_record
-    from bo_service.journal import Study
+    from bo_service.journal import StudyStore
 
-    study = Study(args.study)
+    study = StudyStore(args.study)
     best = best_record(study.settings(), study.read())
     if best is None:
         print(f"{args.study}: no evaluations yet", file=sys.stderr)
@@ -155,10 +155,10 @@ def _cmd_best(args: argparse.Namespace) -> int:
 
 
 def _cmd_plot(args: argparse.Namespace) -> int:
-    from bo_service.journal import Study
+    from bo_service.journal import StudyStore
     from bo_service.plots import make_plots
 
-    summary = make_plots(Study(args.study), args.out)
+    summary = make_plots(StudyStore(args.study), args.out)
     print(summary["table_text"])
     print("\n".join(summary["files"]))
     return 0

@@ -15,7 +15,7 @@ from typing import Any
 import numpy as np
 
 from bo_service.config import StudyConfig
-from bo_service.journal import BaselineRecord, EvalRecord, JournalContents, Study
+from bo_service.journal import BaselineRecord, EvalRecord, JournalContents, StudyStore
 from bo_service.objectives import (
     condition_observation,
     observation_from_record,
@@ -56,7 +56,7 @@ def _condition_rows(record: EvalRecord | BaselineRecord | None) -> dict[str, dic
     return rows
 
 
-def status(study: Study) -> dict[str, Any]:
+def status(study: StudyStore) -> dict[str, Any]:
     """Everything ``status --json`` prints: counts, best, baseline, stops, journal problems."""
     cfg = study.settings()
     contents = study.read()

@@ -5,7 +5,7 @@ Layout of an experiment directory (``python -m bo_service experiment --out DIR``
     experiment.json   resolved ExperimentConfig, written once (temp file + fsync + rename)
     journal.jsonl     one record per finished job, appended with one O_APPEND write + fsync
     baseline/<cond>/  the shipped model's campaign (validation seed) and its report
-    study/            a BO study directory (bo_service.study): settings, its own journal, jobs/NNNN/
+    study/            a BO study directory (bo_service.runner): settings, its own journal, jobs/NNNN/
     best/model.pt     the best evaluation's checkpoint (landing objective)
     validation/<cond>/  the best model's campaign on the validation seed (same starts as the baseline)
     results.md, results.json, analysis.json, plots/   the report, rebuilt from the files above
@@ -47,7 +47,7 @@ from bo_service.experiment_config import (
     study_config,
 )
 from bo_service.jobs import Job
-from bo_service.journal import JournalError, Study, write_json_atomic
+from bo_service.journal import JournalError, StudyStore, write_json_atomic
 from bo_service.landing import JobError
 from msgs.config import ConfigError
 
@@ -98,8 +98,8 @@ class Experiment:
         return self.root / JOURNAL_FILE
 
     @property
-    def study(self) -> Study:
-        return Study(self.root / STUDY_DIR)
+    def study(self) -> StudyStore:
+        return StudyStore(self.root / STUDY_DIR)
 
     def exists(self) -> bool:
         return self.settings_path.is_file()
@@ -265,7 +265,7 @@ class ExperimentRunner:
                 raise ConfigError(f"{study.settings_path}: not the study these experiment settings make")
             if stored != wanted:
                 study.update_settings(wanted)  # this piece's executor and wall-time budget
-        from bo_service.study import StopReason, run_study
+        from bo_service.runner import StopReason, run_study
 
         outcome = run_study(study.root, None, {})
         self.new_jobs += outcome.new_evaluations

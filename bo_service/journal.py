@@ -174,7 +174,7 @@ def _parse_line(raw: bytes) -> tuple[JournalRecord | None, str]:
         return None, str(exc)
 
 
-class Study:
+class StudyStore:
     """A study directory: settings, journal, job folders. Single writer (one ``run`` at a time)."""
 
     def __init__(self, root: str | Path):

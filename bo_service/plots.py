@@ -19,7 +19,7 @@ import matplotlib.pyplot as plt  # noqa: E402  (backend chosen first)
 
 from bo_service.analysis import best_record, comparison_table, format_table, posterior_grid, robust_region  # noqa: E402
 from bo_service.config import StudyConfig  # noqa: E402
-from bo_service.journal import JournalContents, Study, write_json_atomic  # noqa: E402
+from bo_service.journal import JournalContents, StudyStore, write_json_atomic  # noqa: E402
 from bo_service.objectives import results_from_record  # noqa: E402
 
 log = logging.getLogger(__name__)
@@ -84,7 +84,7 @@ def _region(
     plt.close(fig)
 
 
-def make_plots(study: Study, out: Path | None = None) -> dict[str, Any]:
+def make_plots(study: StudyStore, out: Path | None = None) -> dict[str, Any]:
     """Draw every figure and write the summary; returns the summary (paths included)."""
     cfg = study.settings()
     contents = study.read()

@@ -40,10 +40,10 @@ def check_study_dir(path: str, must_exist: bool) -> Path:
 def resolved_settings(args: argparse.Namespace, overrides: dict[str, Any], set_keys: list[str]) -> Any:
     """The settings ``run`` would use (stored ones reconciled with the flags, or new ones), nothing written."""
     from bo_service.config import StudyConfig, load_study_config, reconcile
-    from bo_service.journal import Study
+    from bo_service.journal import StudyStore
 
     check_override_keys(StudyConfig, set_keys)
-    study = Study(args.study)
+    study = StudyStore(args.study)
     try:
         if study.exists():
             return reconcile(study.settings(), dict(overrides), str(study.settings_path))

@@ -23,10 +23,10 @@ import numpy as np
 import zenoh
 from mavsdk.asyncio import MavsdkError
 
+from companion.autopilot_link import AutopilotLink
 from companion.camera import DecodedFrame, OpenCvCameraSource, ZenohCameraSource, parse_source
 from companion.config import CompanionConfig
 from companion.control.geometry import yaw_of
-from companion.link import AutopilotLink
 from companion.mission import IDLE_TICK_PHASES, Action, Decision, Mission, Perception, VehicleView
 from companion.tracking import Sort, TargetSelector, Track
 from msgs import (

@@ -225,9 +225,9 @@ def sandbox(tmp_path_factory):
             if labelled:
                 (s / root / "labels" / split / "a.txt").write_text("")
     from bo_service.config import load_study_config
-    from bo_service.journal import Study
+    from bo_service.journal import StudyStore
 
-    Study(s / "other_study").create(load_study_config(None, {"objective": "synthetic", "seed": 1}))
+    StudyStore(s / "other_study").create(load_study_config(None, {"objective": "synthetic", "seed": 1}))
     site = tmp_path_factory.mktemp("front_door_site")
     (site / "sitecustomize.py").write_text(SITECUSTOMIZE)
     held = socket.socket(socket.AF_INET, socket.SOCK_STREAM)

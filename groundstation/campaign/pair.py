@@ -18,7 +18,7 @@ from typing import Any
 import yaml
 
 from groundstation.campaign.config import REPO_ROOT, CampaignConfig
-from groundstation.campaign.link import VehicleLink
+from groundstation.campaign.vehicle_link import VehicleLink
 from groundstation.procs import Child, ChildError, free_ports
 from groundstation.tlog import GcsLink
 from msgs import ClockMode, Keys, instance_ports

@@ -19,12 +19,12 @@ from pathlib import Path
 from typing import Any
 
 from groundstation.campaign.config import CampaignConfig
-from groundstation.campaign.link import LinkError
 from groundstation.campaign.monitor import CSV_HEADER, Outcome, TrialMonitor
 from groundstation.campaign.pair import Pair
 from groundstation.campaign.report import TrialResult
 from groundstation.campaign.scoring import final_error, is_success
 from groundstation.campaign.starts import TrialStart
+from groundstation.campaign.vehicle_link import LinkError
 from groundstation.procs import ChildError
 from msgs import SimOp, SimTruth
 from msgs.companion import CompanionOp

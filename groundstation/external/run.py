@@ -30,9 +30,9 @@ from typing import Any
 import numpy as np
 import yaml
 
-from groundstation.campaign.link import LinkError, VehicleLink
 from groundstation.campaign.monitor import Outcome, TrialMonitor
 from groundstation.campaign.starts import trial_starts
+from groundstation.campaign.vehicle_link import LinkError, VehicleLink
 from groundstation.external.config import POSE_BASE_PORT, ExternalConfig
 from groundstation.external.fly import fly_to, take_off
 from groundstation.external.gcs import LANDED_ON_GROUND, PX4_HOLD, CommandRefused, GcsError, GcsLink

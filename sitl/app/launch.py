@@ -10,8 +10,8 @@ from msgs.zenoh_session import ZenohError
 from sitl.app.config import SitlConfig
 from sitl.app.zenoh_io import SitlZenoh
 from sitl.mavlink.endpoint import MavlinkEndpoint
-from sitl.mavlink.link import LinkError, MavLink, read_signing_key
 from sitl.mavlink.telemetry import Home
+from sitl.mavlink.transport import LinkError, MavLink, read_signing_key
 
 log = logging.getLogger(__name__)
 

@@ -34,7 +34,7 @@ log = logging.getLogger(__name__)
 
 # Sent just before each lockstep frame, after a heartbeat (mode and arming at t_k), with
 # ATTITUDE_QUATERNION last: a companion that waits for the attitude stamped at the frame's stamp
-# (companion/link.py pose_at) has then had all the others too (one UDP socket, handled in order),
+# (companion/autopilot_link.py pose_at) has then had all the others too (one UDP socket, handled in order),
 # so no frame is steered on the previous frame's range, position or mode.
 FRAME_TELEMETRY = (
     "LOCAL_POSITION_NED",

@@ -1,6 +1,5 @@
 """PX4-compatible autopilot logic: modes, arming, failsafes, land detector, parameters (pure, no I/O)."""
 
-from sitl.autopilot.core import OFF, Autopilot, ControlTarget, OffboardSetpoint, Result, SetpointKind
 from sitl.autopilot.health import (
     ARM_DENIED_HEALTH,
     MISSION_COMPUTER_LOST,
@@ -8,6 +7,7 @@ from sitl.autopilot.health import (
     PreflightHealth,
 )
 from sitl.autopilot.land_detector import LandDetector, LandedState, VehicleView
+from sitl.autopilot.mode_machine import OFF, Autopilot, ControlTarget, OffboardSetpoint, Result, SetpointKind
 from sitl.autopilot.modes import FlightMode, decode_custom_mode, mode_from_px4
 from sitl.autopilot.params import PARAMS, OffboardLossAction, ParamError, ParamStore, ParamType
 

@@ -40,7 +40,7 @@ from sitl.autopilot import (
 )
 from sitl.autopilot.health import MISSION_COMPUTER_LOST, MISSION_COMPUTER_REGAINED
 from sitl.mavlink import telemetry
-from sitl.mavlink.link import MavLink
+from sitl.mavlink.transport import MavLink
 
 log = logging.getLogger(__name__)
 

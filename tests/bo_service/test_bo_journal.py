@@ -10,13 +10,13 @@ from conftest import journal_records
 
 from bo_service.analysis import status
 from bo_service.config import load_study_config
-from bo_service.journal import EvalRecord, StartRecord, StopRecord, Study, decode_record
-from bo_service.study import open_study
+from bo_service.journal import EvalRecord, StartRecord, StopRecord, StudyStore, decode_record
+from bo_service.runner import open_study
 from msgs.config import ConfigError
 
 
 def _study(tmp_path, **over):
-    study = Study(tmp_path / "s")
+    study = StudyStore(tmp_path / "s")
     study.create(load_study_config(None, {"objective": "synthetic", **over}))
     return study
 
@@ -81,7 +81,7 @@ def test_resume_refuses_settings_that_change_suggestions(tmp_path):
         open_study(root, None, {"workers": 2})
     _, cfg2 = open_study(root, None, {"iterations": 9, "seed": 3})  # budget may grow; same seed is fine
     assert cfg2.iterations == 9 and cfg2.seed == 3
-    assert Study(root).settings().iterations == 9
+    assert StudyStore(root).settings().iterations == 9
 
 
 def test_bad_config_names_the_field(tmp_path):
@@ -120,5 +120,5 @@ def test_cli_run_survives_a_torn_journal_line(tmp_path, bo_cli):
     assert sorted(r["index"] for r in after) == list(range(5))  # the torn one re-evaluated, once
     redone = next(r for r in after if r["index"] == records[-1]["index"])
     assert redone["params"] == records[-1]["params"]
-    st = status(Study(study))
+    st = status(StudyStore(study))
     assert st["observations"] == 5 and len(st["skipped_lines"]) == 1

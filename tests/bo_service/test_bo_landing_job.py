@@ -14,7 +14,7 @@ from conftest import STUB, journal_records
 
 from bo_service.config import load_study_config
 from bo_service.landing import JobError, landing_job
-from bo_service.study import run_study
+from bo_service.runner import run_study
 
 
 @pytest.fixture

@@ -16,9 +16,9 @@ from pathlib import Path
 import pytest
 from conftest import REPO, cli_env, journal_records
 
-from bo_service.journal import Study
+from bo_service.journal import StudyStore
 from bo_service.landing import landing_job
-from bo_service.study import run_study
+from bo_service.runner import run_study
 
 TINY_CAMPAIGN = [
     "--no-progress", "--set", "start.half_range_xy_m=3.0", "--set", "start.height_min_m=8.0",
@@ -59,7 +59,7 @@ def test_real_train_and_campaign_make_one_journalled_evaluation(tmp_path, monkey
     stamps = {p: p.stat().st_mtime_ns for p in (job / "train.json", job / "campaign_day.json")}
     again = run_study(study, None, {})
     assert again.new_evaluations == 0 and len(journal_records(study, "eval")) == 1
-    results, extra = landing_job(Study(study).settings(), rec["params"], job)  # the job itself, rerun
+    results, extra = landing_job(StudyStore(study).settings(), rec["params"], job)  # the job itself, rerun
     assert extra["train_reused"] and results["day"].reused
     assert results["day"].success_rate == day["success_rate"]
     assert {p: p.stat().st_mtime_ns for p in stamps} == stamps  # nothing rerun

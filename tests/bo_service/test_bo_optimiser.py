@@ -10,10 +10,10 @@ from conftest import journal_records
 
 from bo_service.analysis import best_record
 from bo_service.config import load_study_config
-from bo_service.journal import Study
+from bo_service.journal import StudyStore
 from bo_service.objectives import wilson_interval
 from bo_service.optimiser import Observation, SuggestionSource, derived_seed, fit_gp, plan_batch, predict
-from bo_service.study import StopReason, run_study
+from bo_service.runner import StopReason, run_study
 
 OPT = {"scale": 0.77, "brightness": 0.66}
 
@@ -36,7 +36,7 @@ def test_noise_free_synthetic_optimum_found_within_tolerance(tmp_path):
 def test_noisy_synthetic_best_posterior_point_near_optimum(tmp_path):
     over = {"objective": "synthetic", "iterations": 25, "trials": 10, "synthetic.noise": "binomial"}
     run_study(tmp_path / "s", None, {**over, "baseline": False})
-    study = Study(tmp_path / "s")
+    study = StudyStore(tmp_path / "s")
     best = best_record(study.settings(), study.read())
     assert _dist(best["params"]) < 0.12
     assert 0.75 < best["posterior_mean"] < 1.05

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from conftest import journal_records
 
-from bo_service.study import StopReason, run_study
+from bo_service.runner import StopReason, run_study
 
 
 def test_ray_executor_runs_a_tiny_study_like_the_local_pool(tmp_path):

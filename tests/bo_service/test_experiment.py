@@ -17,7 +17,7 @@ from conftest import REPO, STUB, cli_env, journal_records, start_cli
 from bo_service.__main__ import main
 from bo_service.experiment import run_experiment
 from bo_service.experiment_report import mcnemar_exact, side
-from bo_service.study import StopReason
+from bo_service.runner import StopReason
 
 INIT, ITER, N_VAL = 3, 3, 12
 CONDITIONS = ["day", "night", "night_rain"]

@@ -28,9 +28,9 @@ from pathlib import Path
 import pytest
 import yaml
 
-from sitl.app.harness import SimLink, SitlPorts, SitlProcessHandle
 from sitl.autopilot import ARM_DENIED_HEALTH, MISSION_COMPUTER_REGAINED
 from sitl.mavlink import client as mc
+from tests.sitl_harness import SimLink, SitlPorts, SitlProcessHandle
 
 pytestmark = pytest.mark.e2e
 

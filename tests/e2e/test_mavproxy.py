@@ -19,8 +19,8 @@ from pathlib import Path
 
 import pytest
 
-from sitl.app.harness import SimLink, SitlProcessHandle
 from sitl.autopilot import PARAMS
+from tests.sitl_harness import SimLink, SitlProcessHandle
 
 pytestmark = pytest.mark.e2e
 

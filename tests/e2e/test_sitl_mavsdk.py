@@ -11,7 +11,7 @@ from mavsdk.asyncio.plugins.action import ActionAsync
 from mavsdk.asyncio.plugins.offboard import OffboardAsync, VelocityBodyYawspeed, VelocityNedYaw
 from mavsdk.asyncio.plugins.telemetry import TelemetryAsync
 
-from sitl.app.harness import SimLink, SitlProcessHandle
+from tests.sitl_harness import SimLink, SitlProcessHandle
 
 pytestmark = pytest.mark.e2e
 

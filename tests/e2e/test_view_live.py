@@ -18,7 +18,7 @@ from pathlib import Path
 
 import pytest
 
-from sitl.app.harness import SimLink, SitlProcessHandle
+from tests.sitl_harness import SimLink, SitlProcessHandle
 
 pytestmark = pytest.mark.e2e
 

@@ -10,10 +10,10 @@ import time
 import pytest
 
 from groundstation.external.gcs import CommandRefused, GcsLink
-from sitl.app.harness import SitlProcessHandle
 from sitl.autopilot import ARM_DENIED_HEALTH, MISSION_COMPUTER_LOST, MISSION_COMPUTER_REGAINED
 from sitl.mavlink import client as mc
 from sitl.mavlink.client import C
+from tests.sitl_harness import SitlProcessHandle
 
 pytestmark = pytest.mark.e2e
 

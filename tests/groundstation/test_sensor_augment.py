@@ -74,3 +74,56 @@ def test_low_light_ends_with_the_detectors_tone_curve(tile):
     assert min(means) >= LIFT[0] - 0.03
     assert any(abs(m - LIFT[1]) < 0.1 for m in means)
     assert all(np.array_equal(low_light_lift(o, *LIFT), o) for o in night)
+
+
+def _both_drawn(names, seed=3, index=0):
+    from groundstation.perception.sensor_augment import APPLY_PROB, effect_rng
+
+    for epoch in range(50):
+        if all(effect_rng(seed, epoch, index, n).random() < APPLY_PROB for n in names):
+            return epoch
+    raise AssertionError(f"{names} never drawn together in 50 epochs")
+
+
+def test_rain_at_night_falls_in_the_dark_scene_as_lit_streaks_before_the_tone_curve(tile):
+    img, boxes = tile
+    epoch = _both_drawn(("rain", "low_light"))
+    dry = apply_sensor(img, SensorAugment(low_light=1.0), 3, epoch, 0, *LIFT, boxes)
+    wet = apply_sensor(img, SensorAugment(low_light=1.0, rain=1.0), 3, epoch, 0, *LIFT, boxes)
+    assert wet.shape == img.shape and wet.dtype == np.uint8
+    assert not np.array_equal(wet, dry)
+    # still what the companion would see: the tone curve is the last step (lifting again changes nothing)
+    assert np.array_equal(low_light_lift(wet, *LIFT), wet)
+
+
+def test_night_rain_is_applied_to_the_dark_linear_image_and_its_streaks_are_lit():
+    from groundstation.perception.sensor_augment import low_light, rain_linear
+
+    seen = []
+
+    def wet(f):
+        seen.append(float(f.max(axis=2).mean()) / 255)
+        return f
+
+    img = np.full((192, 192, 3), 120, np.uint8)
+    low_light(img, 1.0, np.random.default_rng(0), *LIFT, None, wet)
+    assert len(seen) == 1 and seen[0] < LIFT[0]  # dark, before the tone curve lifts it
+    dark = np.full((192, 192, 3), 10.0, np.float32)
+    lit = [rain_linear(dark, 1.0, np.random.default_rng(k), night=True) for k in range(5)]
+    # lamp-lit drops stand out of a dark scene: streak pixels well above its level, many of them
+    assert max(float((w > 20.0).mean()) for w in lit) > 0.03
+
+
+def test_rain_streaks_are_many_and_mostly_radial_from_near_the_centre():
+    from groundstation.perception.sensor_augment import streak_layer
+
+    radial = 0
+    for k in range(10):
+        layer = streak_layer(192, 1.0, np.random.default_rng(k))
+        assert layer.dtype == np.float32 and layer.shape == (192, 192)
+        assert (layer > 0.05).mean() > 0.02  # a dense curtain, not a few lines
+        # a radial field leaves the centre's neighbourhood darker than the rim (short streaks there)
+        c = layer[80:112, 80:112].mean()
+        rim = np.concatenate([layer[:32].ravel(), layer[-32:].ravel()]).mean()
+        radial += c < rim
+    assert radial >= 5

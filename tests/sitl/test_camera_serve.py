@@ -206,7 +206,7 @@ MAX_P99_ABS_DIFF = 4  # grey levels, 99th percentile (measured: 1)
 
 
 def test_frames_match_the_sitl_rendering(tmp_path):
-    from sitl.app.harness import SitlPorts, SitlProcessHandle
+    from tests.sitl_harness import SitlPorts, SitlProcessHandle
 
     mav_port = _free(socket.SOCK_DGRAM)
     ports = SitlPorts(gcs=mav_port)

@@ -6,10 +6,10 @@ import time
 
 import pytest
 
-from sitl.app.harness import SitlProcessHandle
 from sitl.autopilot import PARAMS
 from sitl.mavlink import client as mc
 from sitl.mavlink.client import C
+from tests.sitl_harness import SitlProcessHandle
 
 
 @pytest.fixture(scope="module")

@@ -13,10 +13,10 @@ import time
 import pytest
 
 from msgs.sim import SimControlRequest, SimOp
-from sitl.app.harness import SimLink, SitlProcessHandle
 from sitl.autopilot import PARAMS
 from sitl.mavlink import client as mc
 from sitl.mavlink.client import C
+from tests.sitl_harness import SimLink, SitlProcessHandle
 
 
 @pytest.fixture(scope="module")

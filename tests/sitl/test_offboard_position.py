@@ -3,9 +3,9 @@ a 20 m step north from a 30 m hover is reached without overshooting and held, al
 
 import time
 
-from sitl.app.harness import SimLink, SitlProcessHandle
 from sitl.mavlink import client as mc
 from sitl.mavlink.client import C
+from tests.sitl_harness import SimLink, SitlProcessHandle
 
 POSITION_ONLY = 0b0000_1101_1111_1000  # ignore velocity, acceleration and yaw rate; keep yaw
 

@@ -7,7 +7,7 @@ import time
 import pytest
 
 from msgs.sim import SimControlRequest, SimOp
-from sitl.app.harness import SimLink, SitlProcessHandle
+from tests.sitl_harness import SimLink, SitlProcessHandle
 
 
 @pytest.fixture(scope="module")

@@ -10,9 +10,9 @@ from pathlib import Path
 import pytest
 
 from msgs import CameraFrame, FrameAck
-from sitl.app.harness import SimLink, SitlProcessHandle
 from sitl.mavlink import client as mc
 from sitl.mavlink.client import C
+from tests.sitl_harness import SimLink, SitlProcessHandle
 
 N_FRAMES = 50
 ORDERED = ("LOCAL_POSITION_NED", "DISTANCE_SENSOR", "ATTITUDE_QUATERNION")

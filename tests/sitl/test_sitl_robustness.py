@@ -11,9 +11,9 @@ import time
 import numpy as np
 import pytest
 
-from sitl.app.harness import REPO_ROOT, SimLink, SitlProcessHandle, free_port
 from sitl.mavlink import client as mc
 from sitl.mavlink.client import C
+from tests.sitl_harness import REPO_ROOT, SimLink, SitlProcessHandle, free_port
 
 N_DATAGRAMS = 10_000
 

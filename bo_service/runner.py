@@ -26,7 +26,7 @@ from typing import Any
 from bo_service.config import StudyConfig, load_study_config, reconcile
 from bo_service.executors import Executor, make_executor
 from bo_service.jobs import Job
-from bo_service.journal import EvalRecord, StartRecord, StopRecord, Study, decode_record
+from bo_service.journal import EvalRecord, StartRecord, StopRecord, StudyStore, decode_record
 from bo_service.landing import JobError
 from bo_service.objectives import observation_from_record
 from bo_service.optimiser import Observation, Suggestion, SuggestionSource, batch_indices, plan_batch
@@ -51,9 +51,9 @@ class RunOutcome:
 
 def open_study(
     root: str | Path, config_path: str | Path | None, overrides: Mapping[str, Any]
-) -> tuple[Study, StudyConfig]:
+) -> tuple[StudyStore, StudyConfig]:
     """Create the study from config + overrides, or reopen it (stored settings win; see ``reconcile``)."""
-    study = Study(root)
+    study = StudyStore(root)
     if study.exists():
         stored = study.settings()
         cfg = reconcile(stored, dict(overrides), str(study.settings_path))
@@ -84,7 +84,7 @@ def observations_before(cfg: StudyConfig, evals: Mapping[int, EvalRecord], start
 class StudyRunner:
     """Runs one study to a stopping rule with a given executor; journals as it goes."""
 
-    def __init__(self, study: Study, cfg: StudyConfig, executor: Executor):
+    def __init__(self, study: StudyStore, cfg: StudyConfig, executor: Executor):
         self.study, self.cfg, self.executor = study, cfg, executor
         self.new_evaluations = 0
 

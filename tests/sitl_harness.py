@@ -1,4 +1,5 @@
-"""Start ``python -m sitl`` as a real child process on free ports (tests, benchmarks, tools).
+"""The SITL test harness: start ``python -m sitl`` as a real child process on free ports (tests and
+``benchmarks/sitl.py``; not part of the product).
 
 ``SitlProcessHandle`` is a context manager: it waits for ``SITL READY`` on stdout and always terminates
 (then kills) the child on exit. stderr goes to a log file so a failing test can show it.
@@ -16,7 +17,7 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
-REPO_ROOT = Path(__file__).resolve().parents[2]
+REPO_ROOT = Path(__file__).resolve().parents[1]
 
 
 def free_port(kind: int = socket.SOCK_DGRAM) -> int:
