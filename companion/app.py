@@ -28,6 +28,7 @@ from companion.camera import DecodedFrame, OpenCvCameraSource, ZenohCameraSource
 from companion.config import CompanionConfig
 from companion.control.geometry import yaw_of
 from companion.mission import IDLE_TICK_PHASES, Action, Decision, Mission, Perception, VehicleView
+from companion.perception.boxes import size_plausible
 from companion.tracking import Sort, TargetSelector, Track
 from msgs import (
     CompanionCommand,
@@ -145,6 +146,7 @@ class Runtime:
         self.stages = StageClock()  # thread CPU per stage (benchmarks/campaign.py)
         self.search = _search_detector(cfg, detector)  # the acquisition's tiled search step, or None
         self.search_frames = 0  # frames that went through the search step
+        self.size_rejected = 0  # detections ignored for a size no pad of pad_side_m has at that height
         self._target: Track | None = None  # the previous frame's target
         self.startup_cpu_s: float | None = None  # process CPU when the first 'land' was taken
 
@@ -192,7 +194,8 @@ class Runtime:
         if src is not None:
             summary.update(frames_received=src.stats.received, frames_dropped=src.stats.dropped,
                            frames_before_command=self.frames_before_command,
-                           pose_timeouts=self.pose_timeouts, search_frames=self.search_frames)  # fmt: skip
+                           pose_timeouts=self.pose_timeouts, search_frames=self.search_frames,
+                           size_rejected=self.size_rejected)  # fmt: skip
         stages = {"loop": self.stages.snapshot()}
         if src is not None and hasattr(src, "stages"):
             stages["camera"] = src.stages.snapshot()
@@ -352,11 +355,15 @@ class Runtime:
         except Exception:
             log.exception("frame %d: detector failed", frame.seq)
             return Perception(frame=True, camera_stale=False, detector_ok=False, intrinsics=frame.intrinsics)
+        c = self.cfg.detector
+        height_m = self.link.telemetry.view(self.cfg.link.camera_above_range_zero_m).height_m
+        confident = [d for d in dets if d.confidence >= c.min_confidence]
         keep = [
             (d.box_xyxy_px, d.confidence, d.box_std_px)
-            for d in dets
-            if d.confidence >= self.cfg.detector.min_confidence
+            for d in confident
+            if size_plausible(d.box_xyxy_px, height_m, frame.intrinsics.fx, c.pad_side_m, c.size_gate_ratio)
         ]
+        self.size_rejected += len(confident) - len(keep)
         with self.stages.stage("track"):
             tracks = self.sort.update(keep)
             k = frame.intrinsics

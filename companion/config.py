@@ -61,6 +61,15 @@ class DetectorConfig(FrozenConfig):
     num_threads: int = Field(
         1, ge=1, le=64, description="torch threads for inference; 1 on a shared 2-core computer (2 spin)"
     )
+    pad_side_m: float = Field(
+        20.0, ge=0, le=500, description="side of the touchdown square the companion lands on (the "
+        "landing site's survey); with size_gate_ratio, detections of another size are ignored; 0 = no gate [m]",
+    )
+    size_gate_ratio: float = Field(
+        2.0, ge=0, le=100, description="a detection counts only if its longer side, on the ground at the "
+        "vehicle's height, is within this factor of pad_side_m (cars, roof details and whole-frame boxes "
+        "are not a 20 m pad); 0 = off",
+    )
     search_tiles: int = Field(
         2, ge=0, le=4, description="while nothing is tracked (or the target is smaller than search_below_px), "
         "detect on the whole frame plus search_tiles x search_tiles overlapping crops in one batch "

@@ -17,6 +17,8 @@ detector:
   model_path: models/helipad.pt
   min_confidence: 0.25
   num_threads: 1           # torch threads: on a shared 2-core computer, 2 threads spin against the SITL
+  pad_side_m: 20.0         # the touchdown square; detections of another size at the vehicle's height are ignored
+  size_gate_ratio: 2.0
 tracker:                   # SORT, paper values
   max_age: 10
   min_hits: 3

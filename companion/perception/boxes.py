@@ -44,3 +44,20 @@ def nms(boxes: np.ndarray, scores: np.ndarray, iou_threshold: float, max_keep: i
         ious = box_iou_np(boxes[i : i + 1], boxes[order[1:]])[0]
         order = order[1:][ious <= iou_threshold]
     return np.asarray(keep, dtype=np.int64)
+
+
+def ground_side_m(box: tuple[float, float, float, float], height_m: float, focal_px: float) -> float:
+    """The longer side of ``box`` as a length on level ground ``height_m`` below a nadir camera [m]
+    (the longer side, so a pad cut by the image's edge along one axis still measures its whole side)."""
+    return max(box[2] - box[0], box[3] - box[1]) * height_m / focal_px
+
+
+def size_plausible(
+    box: tuple[float, float, float, float], height_m: float | None, focal_px: float, side_m: float, ratio: float
+) -> bool:
+    """Whether ``box`` could be a pad of side ``side_m`` seen from ``height_m``: its ground side within a
+    factor ``ratio`` of it. True when the gate is off (``side_m`` or ``ratio`` 0) or the height unknown."""
+    if side_m <= 0 or ratio <= 0 or height_m is None or not height_m > 0:
+        return True
+    g = ground_side_m(box, height_m, focal_px)
+    return side_m / ratio <= g <= side_m * ratio
