@@ -7,9 +7,12 @@ with every strength 0 the training stream is exactly the one without this module
 applied to half of the samples (the rest stay clean), at a random amount up to its strength:
 
 - ``haze``: blend toward a grey-blue airlight, transmittance down to ``1 - 0.85 * haze`` (fog keeps
-  ~20% of the contrast at full strength);
-- ``rain``: duller contrast and up to ``400 * rain`` thin bright streaks, along one direction or
-  radial from one point (drops falling toward a downward camera);
+  ~20% of the contrast at full strength); at night (drawn with ``low_light``) on the dark lit scene,
+  the airlight lamp light scattered in the fog;
+- ``rain``: a contrast veil, up to ``1200 * rain`` thin streaks lit in proportion to the scene (most
+  radial from near the image centre: drops falling past a descending downward camera; the rest along
+  one direction) and a few lens drops; drawn with ``low_light``, the rain falls in the dark scene
+  before the sensor noise and the tone curve, so the lamp-lit streaks come out bright;
 - ``blur``: a Gaussian (sigma up to ``2 * blur`` px) or a linear motion blur (up to ``8 * blur`` px);
 - ``low_light``: ambient light down to ``1 - 0.97 * low_light`` of the scene with a few pools of lamp
   light (one often on a pad: lit pads are what night operations use), a few lamp glows (sodium,
@@ -22,6 +25,8 @@ All work on the square training image at the network input size (BGR uint8).
 
 from __future__ import annotations
 
+import functools
+from collections.abc import Callable
 from dataclasses import asdict, dataclass, fields
 
 import cv2
@@ -31,6 +36,7 @@ from companion.perception.detector import low_light_lift
 
 APPLY_PROB = 0.5
 EFFECTS = ("haze", "rain", "blur", "low_light", "noise")
+NIGHT_WEATHER = ("haze", "rain")  # drawn with low_light, these fall in the dark scene
 LAMP_BGR = np.array([[60, 160, 255], [235, 240, 255], [90, 255, 110]], dtype=np.float32)
 
 
@@ -68,31 +74,76 @@ def haze(img: np.ndarray, strength: float, rng: np.random.Generator) -> np.ndarr
     return np.clip(img.astype(np.float32) * t + air * (1 - t), 0, 255).astype(np.uint8)
 
 
+def haze_linear(f: np.ndarray, strength: float, rng: np.random.Generator) -> np.ndarray:
+    """Fog at night on the dark linear image: the same transmittance as :func:`haze`, the airlight the
+    lamps' light scattered in it (0.5-1.5 times the scene's mean, sodium-warm or neutral), so the
+    fog veils the pools of lamp light too instead of being dimmed with the ground."""
+    t = np.float32(1.0 - 0.85 * strength * rng.uniform(0.3, 1.0))
+    level = 0.5 + (rng.uniform(140, 225) - 140.0) / 85.0
+    u = rng.uniform(0, 1)
+    tint = np.array([-0.3, -0.1, 0.2] if rng.random() < 0.5 else [0.1, 0.03, 0.0], np.float32) * np.float32(u)
+    air = np.float32(f.mean() * level) * (1 + tint)
+    return f * t + air * (1 - t)
+
+
 def rain(img: np.ndarray, strength: float, rng: np.random.Generator) -> np.ndarray:
-    f = img.astype(np.float32)
-    dull = np.float32(strength * rng.uniform(0.0, 0.5))
-    f = f * (1 - dull) + f.mean() * dull
-    size = img.shape[0]
-    n = int(strength * rng.uniform(50, 400))
+    return np.clip(np.rint(rain_linear(img.astype(np.float32), strength, rng)), 0, 255).astype(np.uint8)
+
+
+def streak_layer(size: int, strength: float, rng: np.random.Generator) -> np.ndarray:
+    """Unit-brightness rain streaks (size, size) float32: up to ``1200 * rain`` thin lines, most radial
+    from a point near the image centre (drops falling past a descending downward camera grow longer
+    away from its focus of expansion), the rest along one direction (wind, forward flight)."""
+    n = int(strength * rng.uniform(150, 1200))
+    radial = rng.random() < 0.7
+    focus = size / 2 + rng.normal(0, 0.08, 2) * size
     ang = rng.uniform(0, np.pi)
-    radial = rng.random() < 0.5  # drops falling toward a downward camera streak away from one point
-    focus = rng.uniform(0.3, 0.7, 2) * size
-    overlay = np.zeros(img.shape[:2], np.float32)
-    for _ in range(n):
-        length = rng.uniform(3, 16)
-        p0 = rng.uniform(0, size, 2)
-        a = (np.arctan2(*(p0 - focus)[::-1]) if radial else ang) + rng.normal(0, 0.15)
-        p1 = p0 + length * np.array([np.cos(a), np.sin(a)])
-        cv2.line(
-            overlay,
-            tuple(int(v) for v in p0),
-            tuple(int(v) for v in p1),
-            float(rng.uniform(20, 90)),
-            1,
-            cv2.LINE_AA,
-        )
-    f += cv2.GaussianBlur(overlay, (0, 0), 0.6)[..., None] * np.float32(strength)
-    return np.clip(f, 0, 255).astype(np.uint8)
+    p0 = rng.uniform(0, size, (n, 2))
+    d = p0 - focus
+    r = np.hypot(d[:, 0], d[:, 1]) + 1e-3
+    if radial:
+        length = rng.uniform(1.5, 4.0, n) + r * rng.uniform(0.05, 0.25) * rng.uniform(0.5, 1.5, n)
+        u = d / r[:, None]
+    else:
+        length = rng.uniform(3, 16, n)
+        a = ang + rng.normal(0, 0.15, n)
+        u = np.column_stack([np.cos(a), np.sin(a)])
+    p1 = p0 + u * length[:, None]
+    bright = rng.uniform(0.3, 1.0, n)
+    layer = np.zeros((size, size), np.float32)
+    for i in range(n):  # 1/16-px endpoints: sub-pixel thin lines
+        q0 = (int(p0[i, 0] * 16), int(p0[i, 1] * 16))
+        q1 = (int(p1[i, 0] * 16), int(p1[i, 1] * 16))
+        cv2.line(layer, q0, q1, float(bright[i]), 1, cv2.LINE_AA, shift=4)
+    return cv2.GaussianBlur(layer, (0, 0), float(rng.uniform(0.4, 0.8)))
+
+
+def rain_linear(f: np.ndarray, strength: float, rng: np.random.Generator, night: bool = False) -> np.ndarray:
+    """Rain on a float image (grey levels, any exposure): a contrast veil toward the mean (forward
+    scatter, up to ``0.5 * rain``; at ``night``, where the lamps' light scatters too, up to
+    ``0.7 * rain``), streaks lit in proportion to the scene (drops catch the ambient light: up to
+    ``rain`` times the mean above it by day; at night the lamps light them, up to ``2.5 * rain`` times
+    the dark scene's mean) and a few water drops on the lens (defocused patches)."""
+    size = f.shape[0]
+    mean = np.float32(f.mean())
+    veil = np.float32(strength * rng.uniform(0.0, 0.7 if night else 0.5))
+    f = f * (1 - veil) + mean * veil
+    gain = rng.uniform(0.3, 2.5) if night else rng.uniform(0.2, 1.0)
+    level = np.float32(strength * gain) * (mean + np.float32(6.0))
+    f = f + streak_layer(size, strength, rng)[..., None] * level
+    n_drops = int(rng.poisson(6.0 * strength))
+    if n_drops:
+        mask = np.zeros((size, size), np.float32)
+        for _ in range(n_drops):
+            c = tuple(int(v) for v in rng.uniform(0, size, 2))
+            rad = int(rng.uniform(2, 8))
+            axes = (rad, max(int(rad * rng.uniform(0.7, 1.0)), 1))
+            cv2.ellipse(mask, c, axes, float(rng.uniform(0, 180)), 0, 360, 1.0, -1, cv2.LINE_AA)
+        mask = cv2.GaussianBlur(mask, (0, 0), 0.8)[..., None]
+        small = cv2.resize(f, (max(size // 10, 1),) * 2, interpolation=cv2.INTER_AREA)
+        soft = cv2.resize(small, (size, size), interpolation=cv2.INTER_LINEAR) * np.float32(1.05)
+        f = f + (soft - f) * mask
+    return f
 
 
 def blur(img: np.ndarray, strength: float, rng: np.random.Generator) -> np.ndarray:
@@ -133,12 +184,17 @@ def low_light(
     lift_below: float,
     lift_target: float,
     boxes: np.ndarray | None = None,
+    wet: Callable[[np.ndarray], np.ndarray] | None = None,
 ) -> np.ndarray:
+    """Night: the scene dimmed and lit, ``wet`` (the fog and rain drawn for this sample) on the dark
+    linear image, lamp glows, then read and shot noise, 8 bits and the tone curve."""
     size = img.shape[0]
     light = illumination(
         size, strength, rng, np.zeros((0, 4)) if boxes is None else np.asarray(boxes).reshape(-1, 4)
     )
     f = img.astype(np.float32) * light[..., None]
+    if wet is not None:
+        f = wet(f)
     lamps = np.zeros_like(f)
     for _ in range(int(rng.poisson(12.0 * strength))):
         c = tuple(int(v) for v in rng.uniform(0, size, 2))
@@ -159,6 +215,14 @@ def noise(img: np.ndarray, strength: float, rng: np.random.Generator) -> np.ndar
     return np.clip(np.rint(f), 0, 255).astype(np.uint8)
 
 
+def _night_weather(drawn: dict[str, tuple[float, np.random.Generator]], f: np.ndarray) -> np.ndarray:
+    if "haze" in drawn:
+        f = haze_linear(f, *drawn["haze"])
+    if "rain" in drawn:
+        f = rain_linear(f, *drawn["rain"], night=True)
+    return f
+
+
 def apply_sensor(
     img: np.ndarray,
     aug: SensorAugment,
@@ -170,16 +234,26 @@ def apply_sensor(
     boxes: np.ndarray | None = None,
 ) -> np.ndarray:
     """The sensor effects of ``aug`` on one training image (each on half of the samples); ``boxes``
-    (N,4) px: the pads, which night lighting may floodlight."""
+    (N,4) px: the pads, which night lighting may floodlight. When low light is drawn for a sample, the
+    fog and rain drawn with it fall in the night scene (on the dark lit image, before the lamp glows,
+    the sensor noise and the tone curve: fog veils the pools of lamp light, lamp-lit streaks come out
+    bright) rather than on the daylight picture or the lifted one."""
+    drawn = {}
     for name in EFFECTS:
         strength = float(getattr(aug, name))
         if strength <= 0.0:
             continue
         rng = effect_rng(seed, epoch, index, name)
-        if rng.random() >= APPLY_PROB:
+        if rng.random() < APPLY_PROB:
+            drawn[name] = (strength, rng)
+    night = "low_light" in drawn
+    weather = {k: v for k, v in drawn.items() if k in NIGHT_WEATHER} if night else {}
+    for name, (strength, rng) in drawn.items():
+        if name in weather:
             continue
         if name == "low_light":
-            img = low_light(img, strength, rng, lift_below, lift_target, boxes)
+            wet = functools.partial(_night_weather, weather) if weather else None
+            img = low_light(img, strength, rng, lift_below, lift_target, boxes, wet)
         else:
             img = {"haze": haze, "rain": rain, "blur": blur, "noise": noise}[name](img, strength, rng)
     return img

@@ -85,11 +85,12 @@ def _both_drawn(names, seed=3, index=0):
     raise AssertionError(f"{names} never drawn together in 50 epochs")
 
 
-def test_rain_at_night_falls_in_the_dark_scene_as_lit_streaks_before_the_tone_curve(tile):
+@pytest.mark.parametrize("weather", ["rain", "haze"])
+def test_rain_and_fog_at_night_fall_in_the_dark_scene_before_the_tone_curve(tile, weather):
     img, boxes = tile
-    epoch = _both_drawn(("rain", "low_light"))
+    epoch = _both_drawn((weather, "low_light"))
     dry = apply_sensor(img, SensorAugment(low_light=1.0), 3, epoch, 0, *LIFT, boxes)
-    wet = apply_sensor(img, SensorAugment(low_light=1.0, rain=1.0), 3, epoch, 0, *LIFT, boxes)
+    wet = apply_sensor(img, SensorAugment(low_light=1.0, **{weather: 1.0}), 3, epoch, 0, *LIFT, boxes)
     assert wet.shape == img.shape and wet.dtype == np.uint8
     assert not np.array_equal(wet, dry)
     # still what the companion would see: the tone curve is the last step (lifting again changes nothing)
