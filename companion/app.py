@@ -324,12 +324,14 @@ class Runtime:
             return (self.search if search else self.detector).detect(image_bgr)
 
     def _searching(self) -> bool:
-        """The search step runs while no target is tracked, or while the target is too small for the
-        plain detector (near the top of the start box), so a pad found by the crops is not lost again."""
+        """The search step runs while no target is tracked, while the target is too small for the plain
+        detector (near the top of the start box), and on a frame after one that did not see the target:
+        what the crops found is not lost by the plain detector's misses (found, lost, found again by the
+        search, it would never leave the acquisition's hold)."""
         if self.search is None:
             return False
         t = self._target
-        if t is None:
+        if t is None or t.time_since_update > 0:
             return True
         b = t.box_xyxy_px
         return min(b[2] - b[0], b[3] - b[1]) < self.cfg.detector.search_below_px

@@ -76,6 +76,11 @@ class TrialConfig(FrozenConfig):
     min_sim_rate: float = Field(
         0.05, gt=0.0, le=1.0, description="least sim seconds per wall second over that window, else hung"
     )
+    infra_retries: int = Field(
+        1, ge=0, le=5, description="a trial that failed on infrastructure (a child exited, hung or errored) "
+        "is flown again this many times on restarted processes before it is recorded as failed; lockstep "
+        "trials are deterministic, so a retry scores the same landing the first try would have",
+    )
     control_timeout_s: float = Field(10.0, gt=0.0, le=600.0, description="wait for a sim/control or command reply, s")
     align_period_s: float = Field(
         2.0, ge=0.0, le=60.0, description="reset on a multiple of this sim time (0: off), s; "

@@ -38,12 +38,12 @@ class _PairActor:
         name_os_thread(f"gs-ray{worker}")
         self.tw = TrialWorker(cfg, worker, Path(out_dir), model, threading.Event())
 
-    def run(self, start: TrialStart) -> tuple[TrialResult | None, int, list[dict[str, Any]]]:
+    def run(self, start: TrialStart) -> tuple[TrialResult | None, int, list[dict[str, Any]], int]:
         import ray
 
         res = self.tw.run(start)
         node = ray.get_runtime_context().get_node_id()
-        return res, self.tw.start_failures, [{**s, "ray_node": node} for s in self.tw.startups]
+        return res, self.tw.start_failures, [{**s, "ray_node": node} for s in self.tw.startups], self.tw.trial_retries
 
     def probe(self) -> dict[str, Any]:
         return self.tw.probe()
@@ -61,6 +61,7 @@ class _Handle:
     def __init__(self, actor: Any, worker: int) -> None:
         self.actor, self.worker = actor, worker
         self.start_failures = 0
+        self.trial_retries = 0
         self.startups: list[dict[str, Any]] = []
 
     def kill(self) -> None:
@@ -121,7 +122,7 @@ def fly_ray(
                     st.probe, probe_ref = ray.get(ref), None
                     continue
                 h = pending.pop(ref)
-                res, h.start_failures, h.startups = ray.get(ref)
+                res, h.start_failures, h.startups, h.trial_retries = ray.get(ref)
                 if res is not None:
                     st.results[res.index] = res
                     write_report(st.report_path, st.report(complete=False))

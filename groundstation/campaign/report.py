@@ -72,6 +72,7 @@ def build_report(
     plots: dict[str, str] | None = None,
     child_start_retries: int = 0,
     startups: Sequence[dict[str, Any]] = (),
+    trial_retries: int = 0,
 ) -> dict[str, Any]:
     rows = sorted(results, key=lambda r: r.index)
     n = len(rows)
@@ -109,6 +110,7 @@ def build_report(
         "wall_time_s": wall_time_s,
         "speedup": (sim_time_s / wall_time_s) if wall_time_s > 0 else 0.0,
         "child_start_retries": child_start_retries,  # start-ups retried before their trial began
+        "trial_retries": trial_retries,  # trials flown again after an infrastructure failure (trial.infra_retries)
         # each pair start (JAX compile, world build, model load, Zenoh, MAVSDK link): paid once per worker
         "startups": list(startups),
         "startup_wall_s": float(sum(s["wall_s"] for s in startups)),
@@ -126,6 +128,7 @@ RESULT_NEUTRAL_FIELDS = ("workers", "out_dir", "progress", "trials", "first_inst
 def settings_sha256(cfg: CampaignConfig) -> str:
     """Fingerprint of every setting a trial's result depends on (model bytes are checked apart)."""
     data = cfg.model_dump(mode="json", exclude=set(RESULT_NEUTRAL_FIELDS) | {"model"})
+    data["trial"].pop("infra_retries", None)  # a retry flies the same deterministic trial again
     return hashlib.sha256(json.dumps(data, sort_keys=True).encode()).hexdigest()
 
 

@@ -65,7 +65,7 @@ class CampaignState:
         return build_report(
             self.cfg, list(self.results.values()), self.wall_before_s + time.monotonic() - self.wall0, complete,
             self.model_sha256, self.probe, plots, sum(w.start_failures for w in self.workers),
-            [s for w in self.workers for s in w.startups],
+            [s for w in self.workers for s in w.startups], sum(w.trial_retries for w in self.workers),
         )
 
 

@@ -37,27 +37,44 @@ class TrialWorker:
         self.cfg, self.out_dir, self.stop = cfg, out_dir, stop
         self.pair = Pair(cfg, worker, out_dir, model)
         self.needs_start = True
+        self.trial_retries = 0  # trials flown again after an infrastructure failure
 
     def run(self, start: TrialStart) -> TrialResult | None:
-        """Fly one trial and score it; None when the campaign stopped under it (unfinished, not failed)."""
+        """Fly one trial and score it; None when the campaign stopped under it (unfinished, not failed).
+        A trial lost to infrastructure in flight (a child exited, hung or errored) is flown again, up to
+        ``trial.infra_retries`` times, once what failed has restarted (a pair that cannot start at all
+        has had its own start-up retries and fails the trial at once)."""
+        retries = self.cfg.trial.infra_retries
+        for attempt in range(retries + 1):
+            res, flew = self._fly(start)
+            if res is None or not flew or Outcome(res.outcome) not in RESTART_OUTCOMES:
+                return res
+            self.needs_start = _recover(self.pair, self.cfg, res)
+            if attempt < retries:
+                self.trial_retries += 1
+                log.warning("trial %d lost to infrastructure (%s); flying it again (retry %d of %d)",
+                            start.index, res.outcome, attempt + 1, retries)  # fmt: skip
+        return res
+
+    def _fly(self, start: TrialStart) -> tuple[TrialResult | None, bool]:
+        """(result, whether the trial flew): the pair started if need be, then the trial."""
         wall0 = time.monotonic()
         if self.needs_start:
             try:
                 _start_pair(self.pair, self.cfg)
             except ChildError as exc:
-                return _failed_start(start, self.pair.worker, f"pair start failed: {exc}", time.monotonic() - wall0)
+                reason = f"pair start failed: {exc}"
+                return _failed_start(start, self.pair.worker, reason, time.monotonic() - wall0), False
             self.needs_start = False
         tdir = self.out_dir / "trials" / f"trial_{start.index:03d}"
         paths = TrialPaths(truth_csv=tdir / "truth.csv", tlog=tdir / "gcs.tlog")
         try:
             res = run_trial(self.pair, start, self.cfg, paths, self.stop, self.out_dir)
         except Interrupted:
-            return None
+            return None, False
         if self.stop.is_set():
-            return None
-        if Outcome(res.outcome) in RESTART_OUTCOMES:
-            self.needs_start = _recover(self.pair, self.cfg, res)
-        return res
+            return None, False
+        return res, True
 
     def probe(self) -> dict[str, Any]:
         """The paper's confidence probe on this worker's pair (started if need be)."""

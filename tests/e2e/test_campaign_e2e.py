@@ -145,9 +145,10 @@ def _wait_phase(zenoh_port: int, phases: set[str], timeout_s: float) -> str | No
     return seen[-1] if seen else None
 
 
-def test_killed_companion_fails_its_trial_and_ctrl_c_leaves_a_partial_report(tmp_path):
-    """Kill the companion mid-descent in trial 0: failed with a reason, the pair restarts and trial 1
-    runs; SIGINT during trial 2 stops everything and leaves a valid partial report."""
+def test_killed_companion_is_flown_again_and_ctrl_c_leaves_a_partial_report(tmp_path):
+    """Kill the companion mid-descent in trial 0: the companion restarts and trial 0 is flown again
+    (trial.infra_retries 1), then trial 1; SIGINT during trial 2 stops everything and leaves a valid
+    partial report. (A trial that stays lost is recorded as failed: the hung-companion test.)"""
     c = Campaign(_cmd(tmp_path, trials=3, workers=1, extra=["probe.enabled=false", "order=index"]))
     report = tmp_path / "report.json"
     try:
@@ -171,8 +172,9 @@ def test_killed_companion_fails_its_trial_and_ctrl_c_leaves_a_partial_report(tmp
         rep = json.loads(report.read_text())
         assert rep["trials_done"] == 2 and not rep["complete"]
         t0, t1 = rep["trials"]
-        assert t0["outcome"] == "child_exited" and not t0["success"] and "SIGKILL" in t0["reason"], t0
-        assert t1["outcome"] in ("landed", "timeout") and t1["duration_s"] > 5.0, t1  # the pair recovered
+        assert t0["outcome"] in ("landed", "timeout") and t0["duration_s"] > 5.0, t0  # flown again
+        assert t1["outcome"] in ("landed", "timeout") and t1["duration_s"] > 5.0, t1
+        assert rep["trial_retries"] == 1
         time.sleep(2.0)  # let trial 2 begin
         os.killpg(c.proc.pid, signal.SIGINT)
         rc, out = c.wait(timeout_s=60)
@@ -185,4 +187,5 @@ def test_killed_companion_fails_its_trial_and_ctrl_c_leaves_a_partial_report(tmp
         c.cleanup()
     rep = json.loads(report.read_text())
     assert rep["trials_done"] == 2 and rep["unfinished_trials"] == [2] and not rep["complete"]
-    assert rep["outcomes"]["child_exited"] == 1 and sum(rep["outcomes"].values()) == 2
+    assert "child_exited" not in rep["outcomes"] and sum(rep["outcomes"].values()) == 2
+    assert "trial 0 lost to infrastructure (child_exited); flying it again (retry 1 of 1)" in out

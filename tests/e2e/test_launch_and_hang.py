@@ -34,7 +34,7 @@ def test_launch_lands_once_and_writes_its_report_and_plot(tmp_path):
 
 
 def test_a_hung_companion_fails_its_trial_as_hung_and_the_pair_restarts(tmp_path):
-    c = Campaign(_cmd(tmp_path, trials=2, workers=1, extra=["probe.enabled=false", "trial.hung_wall_s=8"]))
+    c = Campaign(_cmd(tmp_path, trials=2, workers=1, extra=["probe.enabled=false", "trial.hung_wall_s=8", "trial.infra_retries=0"]))
     report = tmp_path / "report.json"
     stopped = None
     try:
