@@ -17,7 +17,7 @@ import os
 import signal
 import time
 from dataclasses import dataclass
-from multiprocessing import resource_tracker, shared_memory
+from multiprocessing import shared_memory
 from pathlib import Path
 
 from msgs.profiling import StageClock, name_os_thread
@@ -148,9 +148,10 @@ class RenderProcess:
         self.startup_cpu_s = float(info.get("startup_cpu_s", 0.0))
         self.pad_ned_m = tuple(info["pad_ned_m"])
         if info.get("frame_buffer"):
+            # the child owns and removes it; a spawned child shares this process's resource tracker, so
+            # the attach's registration is the child's own (unregistering it here made the child's unlink
+            # a KeyError traceback in the tracker), and a killed child's buffer is removed at exit
             self._shm = shared_memory.SharedMemory(name=info["frame_buffer"])
-            # the child owns and removes it: this side only reads (3.11 would otherwise unlink it at exit)
-            resource_tracker.unregister(self._shm._name, "shared_memory")  # noqa: SLF001
         return self
 
     def _ask(self, msg: tuple):

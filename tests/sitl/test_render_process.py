@@ -64,3 +64,21 @@ def test_a_killed_renderers_buffer_is_removed_by_the_next(tmp_path):
     finally:
         rp2.close()
         rp._shm.close()
+
+
+def test_opening_and_closing_a_renderer_prints_nothing_from_the_resource_tracker(tmp_path):
+    """The child's buffer is registered once with the resource tracker both processes share: no
+    KeyError traceback when the child unlinks it, no 'leaked shared_memory' warning at exit."""
+    import subprocess
+    import sys
+
+    cfg = _raw_camera_config(tmp_path)
+    script = (
+        "from sitl.app.render_process import RenderProcess, RenderSpec\n"
+        f"rp = RenderProcess(RenderSpec({cfg!r}, None, 'day', 4)).wait_ready()\n"
+        f"rp.render_encode(1, 0.1, 0.0, *{POSE!r})\n"
+        "rp.close()\n"
+    )
+    proc = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=180)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    assert "Traceback" not in proc.stderr and "leaked" not in proc.stderr, proc.stderr[-2000:]
