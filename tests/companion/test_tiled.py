@@ -74,3 +74,21 @@ def test_the_companion_searches_with_the_tiles_until_a_big_enough_target_is_trac
     assert _search_detector(cfg, EnsembleDetector([detector, detector], detector.cfg)) is None  # logged
     with pytest.raises(ConfigError, match="search_tiles"):
         load_companion_config(None, {"detector.search_tiles": 1})
+
+
+def test_the_search_step_runs_until_a_big_enough_target_is_seen_by_the_plain_detector(detector):
+    from companion.app import Runtime
+    from companion.config import load_companion_config
+    from companion.tracking import Track
+
+    rt = Runtime(load_companion_config(None, {}), detector)
+    try:
+        assert rt._searching()  # nothing tracked
+        rt._target = Track(1, (100.0, 100.0, 200.0, 200.0), 0.9, None, True, 0)
+        assert not rt._searching()  # a 100 px pad seen on this frame: the plain detector
+        rt._target = Track(1, (100.0, 100.0, 130.0, 130.0), 0.9, None, True, 0)
+        assert rt._searching()  # under search_below_px (48): still the crops
+        rt._target = Track(1, (100.0, 100.0, 200.0, 200.0), 0.9, None, True, 1)
+        assert rt._searching()  # the plain detector missed it on the last frame: the crops look again
+    finally:
+        rt.vision.shutdown()
