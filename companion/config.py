@@ -160,6 +160,10 @@ class MissionConfig(FrozenConfig):
         1.0, ge=0, le=50, description="within this of search_height_m the search holds its height [m]"
     )
     lost_after_s: float = Field(1.0, gt=0, le=30, description="no confirmed target for this long -> lost [s]")
+    coast_between_fixes: bool = Field(
+        True, description="target unseen but not yet lost (lost_after_s): keep the last fix's velocity "
+        "command instead of stopping (a detector that sees the pad in some frames only); false: stop and hold",
+    )
     blind_final_max_height_m: float = Field(
         30.0, ge=0, le=200, description="target lost while aligned below this height -> final descent [m]"
     )

@@ -95,6 +95,7 @@ class LandingProgress:
     nothing, as a fresh companion would."""
 
     last_error: BoxError | None = None  # the last measurement of the pad
+    last_cmd_ned_m_s: np.ndarray | None = None  # the velocity commanded on the last measurement
     t_seen_s: float = -math.inf  # when the target was last measured
     t_landed_s: float = math.inf  # first seen on the ground in LAND (moved on at each disarm retry)
     land_commanded: bool = False  # LAND was sent: a link lost after it ends in DONE, not a new take-off
@@ -283,6 +284,11 @@ class Mission:
                 )
             self._go(Phase.ACQUIRE, v.t_s)
             return Decision(self.phase, vel_ned_m_s=self.controller.hold(dt_s), reason="target lost")
+        last = self.progress.last_cmd_ned_m_s
+        if self.cfg.coast_between_fixes and last is not None:
+            # between fixes (unseen, not yet lost): the last fix's command goes on, so a detector that
+            # sees the pad in only some frames (night) still brings the vehicle over it and down in time
+            return Decision(self.phase, vel_ned_m_s=self.controller.coast(last, dt_s), reason="target unseen")
         return Decision(self.phase, vel_ned_m_s=self.controller.hold(dt_s), reason="target unseen")
 
     def _blind_final_ok(self, v: VehicleView) -> bool:
@@ -307,6 +313,7 @@ class Mission:
         if err.aligned and (err.overflow or low):
             self._go(Phase.FINAL, v.t_s)
             return self._on_final(v, None, dt_s, err)  # type: ignore[arg-type]
+        self.progress.last_cmd_ned_m_s = cmd
         return Decision(self.phase, vel_ned_m_s=cmd, error=err)
 
     def _on_final(

@@ -48,6 +48,7 @@ mission:
   search_speed_m_s: 1.5
   search_height_tol_m: 1.0
   lost_after_s: 1.0
+  coast_between_fixes: true     # unseen, not yet lost: the last fix's command goes on (night: fixes in some frames only)
   blind_final_max_height_m: 30.0  # lost this low while aligned: final descent on the last pad estimate
   final_handover_height_m: 30.0   # aligned this low: final descent on the pad estimate (the detector is weak
                                   # nearer: by day it fools itself below ~15 m, at night it loses the pad at ~25 m)

@@ -115,6 +115,11 @@ class LandingController:
             v_down = c.touchdown_speed_m_s + frac * (c.final_descent_speed_m_s - c.touchdown_speed_m_s)
         return self._limit(np.array([horiz[0], horiz[1], v_down]), dt_s)
 
+    def coast(self, cmd_ned_m_s: np.ndarray, dt_s: float) -> np.ndarray:
+        """Keep commanding ``cmd_ned_m_s`` (the last fix's command) between fixes, within the limits;
+        the PIDs are left as they are for the next fix."""
+        return self._limit(np.asarray(cmd_ned_m_s, dtype=float), dt_s)
+
     def hold(self, dt_s: float, climb_m_s: float = 0.0) -> np.ndarray:
         """Stop (rate-limited) and optionally climb at ``climb_m_s``; integrators are cleared."""
         for p in (self._pid_n, self._pid_e, self._pid_d):

@@ -259,3 +259,29 @@ def test_a_new_land_mid_landing_starts_over_as_a_fresh_companion_would():
         else:
             np.testing.assert_array_equal(da.vel_ned_m_s, db.vel_ned_m_s)
     assert fresh.phase is Phase.TRACK
+
+
+@pytest.mark.parametrize("coast", [True, False])
+def test_between_fixes_the_last_command_goes_on_or_the_vehicle_stops(coast):
+    m = mission({"max_descent_speed_m_s": 2.0}, auto_land=True, coast_between_fixes=coast)
+    pos = np.array([3.0, -2.0, -60.0])  # near the pad: aligned, moving over it and descending
+    m.step(view(0.0, pos), NOTHING, 0.1)
+    m.step(view(0.1, pos), NOTHING, 0.1)
+    t = 0.2
+    for _ in range(30):  # fixes every frame: the command builds up
+        d = m.step(view(t, pos, offboard=True), seen(pos), 0.1)
+        t += 0.1
+    assert d.phase is Phase.TRACK and d.vel_ned_m_s[2] > 1.0 and np.linalg.norm(d.vel_ned_m_s[:2]) > 0.3
+    v0 = d.vel_ned_m_s.copy()
+    for _ in range(5):  # 0.5 s unseen (lost_after_s is 1 s)
+        d = m.step(view(t, pos, offboard=True), seen(pos, coasting=1), 0.1)
+        t += 0.1
+    assert d.phase is Phase.TRACK and d.reason == "target unseen"
+    if coast:
+        np.testing.assert_allclose(d.vel_ned_m_s, v0, atol=1e-9)  # the last fix's command, unchanged
+    else:
+        assert d.vel_ned_m_s[2] < v0[2] - 0.2 and np.linalg.norm(d.vel_ned_m_s[:2]) < np.linalg.norm(v0[:2])
+    while m.phase is Phase.TRACK:  # lost after lost_after_s: back to the acquisition, which stops
+        d = m.step(view(t, pos, offboard=True), NOTHING, 0.1)
+        t += 0.1
+    assert d.phase is Phase.ACQUIRE and d.reason == "target lost"
