@@ -330,6 +330,22 @@ class ExperimentRunner:
 def run_experiment(
     root: str | Path, config_path: str | Path | None = None, overrides: dict[str, Any] | None = None
 ) -> ExperimentOutcome:
-    """Create or resume the experiment in ``root`` and run it as far as its wall-time budget allows."""
+    """Create or resume the experiment in ``root`` and run it as far as its wall-time budget allows; each
+    invocation is recorded in ``pieces.jsonl`` with its code version, and ``progress.md`` is rewritten."""
+    from bo_service.experiment_progress import append_piece, code_version, write_progress
+
     exp, cfg = open_experiment(root, config_path, overrides or {})
-    return ExperimentRunner(exp, cfg).run()
+    started, t0 = time.time(), time.monotonic()
+    runner = ExperimentRunner(exp, cfg)
+    status = "failed"
+    try:
+        outcome = runner.run()
+        status = "finished" if outcome.finished else f"stopped at phase {outcome.phase.value} (wall-time budget)"
+        return outcome
+    finally:
+        append_piece(exp, {
+            "started_unix": started, "wall_s": time.monotonic() - t0, "new_jobs": runner.new_jobs,
+            "status": status, "max_wall_time_s": cfg.max_wall_time_s, "executor": cfg.executor.value,
+            **code_version(),
+        })  # fmt: skip
+        write_progress(exp, cfg)

@@ -358,3 +358,22 @@ def test_tiny_real_protocol_and_reproduce(tmp_path, monkeypatch, capsys):
     assert main(["reproduce", "--out", str(out), "--evaluation", str(k), "--trials", "1"]) == 0, (
         capsys.readouterr().out
     )
+
+
+def test_every_piece_is_recorded_with_its_code_and_progress_is_written(tmp_path):
+    out = tmp_path / "pieces"
+    piece = start_cli(_args(out, 0.3, "--max-wall-time-s", "0.2"))
+    text, err = piece.communicate(timeout=120)
+    assert piece.returncode == 0 and "stopped at phase" in text, err
+    progress = (out / "progress.md").read_text()
+    assert "# The paper's experiment: progress" in progress and "Phases done:" in progress
+    assert "| day |" in progress and "commit `" in progress
+    assert main(_args(out, 0.3)) == 0
+    pieces = [json.loads(line) for line in (out / "pieces.jsonl").read_text().splitlines()]
+    assert pieces[0]["status"].startswith("stopped at phase") and pieces[1]["status"] == "finished"
+    assert all(len(p["git_commit"]) == 40 and isinstance(p["git_dirty"], bool) for p in pieces)
+    assert pieces[1]["new_jobs"] > 0 and pieces[0]["max_wall_time_s"] == 0.2
+    prog = json.loads((out / "progress.json").read_text())
+    assert prog["phases_done"] == ["baseline", "study", "validation"]
+    assert prog["study"]["evaluations"] == INIT + ITER and len(prog["pieces"]) == 2
+    assert set(prog["campaigns"]["baseline"]) == set(CONDITIONS)
