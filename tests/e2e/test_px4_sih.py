@@ -5,7 +5,8 @@
 This project never builds or ships PX4: build it yourself (docs/px4.md: ``make px4_sitl_default`` in a
 PX4-Autopilot checkout) and point ``VTOL_PX4_BIN`` at the binary. Without it the test skips and says so.
 It starts PX4 as ``PX4_SIM_MODEL=sihsim_quadx PX4_SIMULATOR=sihsim px4 -i N -w <tmp> -d <bin>/../etc``
-(a fresh working directory, so fresh parameters; instance N = ``VTOL_PX4_INSTANCE``, default 5: the
+(``VTOL_PX4_ETC`` overrides that etc/, e.g. for a build whose startup scripts call a module it left
+out; a fresh working directory, so fresh parameters; instance N = ``VTOL_PX4_INSTANCE``, default 5: the
 companion's port is 14540+N, while PX4 sends its ground-station stream to 14550 whatever N, so close
 QGroundControl), waits for "Ready for takeoff", and flies ``VTOL_PX4_TRIALS`` landings (default 3) from
 (9, -7, -25) m with ``python -m groundstation launch --external-autopilot``. Every trial must land within
@@ -29,6 +30,7 @@ ROOT = Path(__file__).resolve().parents[2]
 PX4_BIN = os.environ.get("VTOL_PX4_BIN")
 INSTANCE = int(os.environ.get("VTOL_PX4_INSTANCE", "5"))
 TRIALS = int(os.environ.get("VTOL_PX4_TRIALS", "3"))
+ETC = os.environ.get("VTOL_PX4_ETC")  # PX4's etc/ (startup scripts); default <bin>/../etc
 
 pytestmark = [
     pytest.mark.px4,
@@ -50,7 +52,7 @@ def px4(tmp_path):
     log_path = tmp_path / "px4.log"
     with log_path.open("w") as log:
         proc = subprocess.Popen(
-            [str(binary), "-i", str(INSTANCE), "-w", str(tmp_path / "rootfs"), "-d", str(binary.parent.parent / "etc")],
+            [str(binary), "-i", str(INSTANCE), "-w", str(tmp_path / "rootfs"), "-d", ETC or str(binary.parent.parent / "etc")],
             env=env,
             stdout=log, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL, start_new_session=True,
         )  # fmt: skip
