@@ -23,7 +23,9 @@ analysis:
   region_threshold: 0.6     # the shared region: every condition's posterior mean above this
   grid_n: 41
 command: ["{python}", "-m", "groundstation"]
-train_extra_args: ["--no-progress"]
+# Every fine-tune also draws the night-weather sensor effects (groundstation/perception/sensor_augment.py;
+# fixed, not searched: the study stays the paper's 2-D one) for 12 epochs (docs/experiment.md).
+train_extra_args: ["--no-progress", "--epochs", "12", "--rain", "1", "--low-light", "1", "--noise", "0.5", "--haze", "1", "--blur", "0.3"]
 campaign_extra_args: ["--no-progress", "--resume"]
 step_timeout_s: 14400.0
 executor: local             # local | ray (jobs as Ray tasks; repo and experiment folder at the same path on every node)
