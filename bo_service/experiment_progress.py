@@ -79,7 +79,10 @@ def progress_json(exp: Experiment, cfg: ExperimentConfig) -> dict[str, Any]:
         "phases_done": done,
         "campaigns": campaigns,
         "study": {"evaluations": len(trace), "budget": cfg.init_points + cfg.iterations, "trace": trace},
-        "wall_time_s": wall_times(exp, cfg) if study.exists() else {},
+        "wall_time_s": wall_times(exp, cfg) if study.exists() else {
+            p.value: sum(r["wall_s"] for r in exp.records("campaign") if r["phase"] == p.value)
+            for p in (Phase.BASELINE, Phase.VALIDATION)
+        },
         "pieces": read_pieces(exp),
         "written_unix": time.time(),
     }
