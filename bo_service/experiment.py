@@ -337,7 +337,7 @@ def run_experiment(
     exp, cfg = open_experiment(root, config_path, overrides or {})
     started, t0 = time.time(), time.monotonic()
     runner = ExperimentRunner(exp, cfg)
-    status = "failed"
+    status = "failed"  # a piece killed by a signal writes no line (its finished jobs still count)
     try:
         outcome = runner.run()
         status = "finished" if outcome.finished else f"stopped at phase {outcome.phase.value} (wall-time budget)"
