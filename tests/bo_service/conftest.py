@@ -1,34 +1,12 @@
-"""Shared helpers for the BO service tests: run the real CLI as a subprocess, read a journal."""
+"""Fixtures for the BO service tests (the plain helpers are in cli_helpers.py)."""
 
 from __future__ import annotations
 
-import json
-import os
 import subprocess
-import sys
-from pathlib import Path
 
 import pytest
 
-REPO = Path(__file__).resolve().parents[2]
-STUB = Path(__file__).resolve().parent / "groundstation_stub.py"
-
-
-def cli_env(extra: dict[str, str] | None = None) -> dict[str, str]:
-    env = dict(os.environ, OMP_NUM_THREADS="1", OPENBLAS_NUM_THREADS="1", MKL_NUM_THREADS="1")
-    env.update(extra or {})
-    return env
-
-
-def start_cli(args: list[str], env: dict[str, str] | None = None) -> subprocess.Popen:
-    return subprocess.Popen(
-        [sys.executable, "-m", "bo_service", *args],
-        cwd=REPO,
-        env=env or cli_env(),
-        stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
-        text=True,
-    )
+from tests.bo_service.cli_helpers import start_cli
 
 
 @pytest.fixture
@@ -48,15 +26,3 @@ def bo_cli():
         if p.poll() is None:
             p.kill()
         p.wait(timeout=10)
-
-
-def journal_records(study: Path, kind: str | None = None) -> list[dict]:
-    out = []
-    for line in (study / "journal.jsonl").read_text().splitlines():
-        try:
-            rec = json.loads(line)
-        except json.JSONDecodeError:
-            continue
-        if kind is None or rec.get("type") == kind:
-            out.append(rec)
-    return out

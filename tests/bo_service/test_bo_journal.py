@@ -6,13 +6,13 @@ import dataclasses
 import json
 
 import pytest
-from conftest import journal_records
 
 from bo_service.analysis import status
 from bo_service.config import load_study_config
 from bo_service.journal import EvalRecord, StartRecord, StopRecord, StudyStore, decode_record
 from bo_service.runner import open_study
 from msgs.config import ConfigError
+from tests.bo_service.cli_helpers import journal_records
 
 
 def _study(tmp_path, **over):

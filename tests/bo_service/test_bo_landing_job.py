@@ -10,11 +10,11 @@ import json
 from pathlib import Path
 
 import pytest
-from conftest import STUB, journal_records
 
 from bo_service.config import load_study_config
 from bo_service.landing import JobError, landing_job
 from bo_service.runner import run_study
+from tests.bo_service.cli_helpers import STUB, journal_records
 
 
 @pytest.fixture

@@ -14,11 +14,11 @@ import sys
 from pathlib import Path
 
 import pytest
-from conftest import REPO, cli_env, journal_records
 
 from bo_service.journal import StudyStore
 from bo_service.landing import landing_job
 from bo_service.runner import run_study
+from tests.bo_service.cli_helpers import REPO, cli_env, journal_records
 
 TINY_CAMPAIGN = [
     "--no-progress", "--set", "start.half_range_xy_m=3.0", "--set", "start.height_min_m=8.0",

@@ -6,7 +6,6 @@ import math
 
 import numpy as np
 import pytest
-from conftest import journal_records
 
 from bo_service.analysis import best_record
 from bo_service.config import load_study_config
@@ -14,6 +13,7 @@ from bo_service.journal import StudyStore
 from bo_service.objectives import wilson_interval
 from bo_service.optimiser import Observation, SuggestionSource, derived_seed, fit_gp, plan_batch, predict
 from bo_service.runner import StopReason, run_study
+from tests.bo_service.cli_helpers import journal_records
 
 OPT = {"scale": 0.77, "brightness": 0.66}
 

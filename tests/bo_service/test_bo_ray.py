@@ -2,9 +2,8 @@
 
 from __future__ import annotations
 
-from conftest import journal_records
-
 from bo_service.runner import StopReason, run_study
+from tests.bo_service.cli_helpers import journal_records
 
 
 def test_ray_executor_runs_a_tiny_study_like_the_local_pool(tmp_path):

@@ -7,9 +7,9 @@ import signal
 import time
 
 import pytest
-from conftest import journal_records, start_cli
 
 from bo_service.__main__ import main
+from tests.bo_service.cli_helpers import journal_records, start_cli
 
 INIT, ITER = 3, 5
 

@@ -12,12 +12,12 @@ import time
 from pathlib import Path
 
 import pytest
-from conftest import REPO, STUB, cli_env, journal_records, start_cli
 
 from bo_service.__main__ import main
 from bo_service.experiment import run_experiment
 from bo_service.experiment_report import mcnemar_exact, side
 from bo_service.runner import StopReason
+from tests.bo_service.cli_helpers import REPO, STUB, cli_env, journal_records, start_cli
 
 INIT, ITER, N_VAL = 3, 3, 12
 CONDITIONS = ["day", "night", "night_rain"]
