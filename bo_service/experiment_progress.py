@@ -16,7 +16,7 @@ from typing import Any
 
 from bo_service.experiment import Experiment, Phase
 from bo_service.experiment_config import ExperimentConfig
-from bo_service.experiment_report import _trace, side, wall_times
+from bo_service.experiment_report import evaluation_trace, side, wall_times
 from bo_service.journal import write_json_atomic
 
 PIECES_FILE = "pieces.jsonl"
@@ -70,7 +70,7 @@ def progress_json(exp: Experiment, cfg: ExperimentConfig) -> dict[str, Any]:
                     "model_sha256": rec.get("model_sha256"), "wall_s": rec.get("wall_s"),
                 }  # fmt: skip
     study = exp.study
-    trace = _trace(study.settings(), study.read()) if study.exists() else []
+    trace = evaluation_trace(study.settings(), study.read()) if study.exists() else []
     done = [p.value for p in (Phase.BASELINE, Phase.VALIDATION)
             if all(exp.campaign(p, c) is not None for c in cfg.conditions)]  # fmt: skip
     if exp.records("study"):

@@ -142,7 +142,7 @@ def study_analysis(cfg: ExperimentConfig, exp: Experiment) -> dict[str, Any]:
     study = exp.study
     scfg, contents = study.settings(), study.read()
     best = exp.records("study")[0]
-    out: dict[str, Any] = {"trace": _trace(scfg, contents), "day_only": None, "shared_region": None}
+    out: dict[str, Any] = {"trace": evaluation_trace(scfg, contents), "day_only": None, "shared_region": None}
     if len(contents.evals) >= 2:
         grid = posterior(scfg, contents, {k: float(v) for k, v in best["best_params"].items()})
         day = cfg.day_condition
@@ -166,7 +166,8 @@ def _nearest_mean(grid: dict[str, Any], condition: str, params: dict[str, float]
     return float(grid["mean"][condition][i, j])
 
 
-def _trace(scfg: StudyConfig, contents: JournalContents) -> list[dict[str, Any]]:
+def evaluation_trace(scfg: StudyConfig, contents: JournalContents) -> list[dict[str, Any]]:
+    """One row per journaled evaluation, in index order: source, params, objective, acquisition gain, conditions."""
     rows = []
     for r in contents.ordered_evals():
         sug = r.suggestion or {}
