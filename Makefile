@@ -4,7 +4,7 @@ VENV := .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.setup-stamp
 
-.PHONY: setup demo test lint bench model experiment clean
+.PHONY: setup demo test lint bench model experiment robust-model clean
 
 $(STAMP): pyproject.toml
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
@@ -40,6 +40,12 @@ EXPERIMENT_ARGS ?=
 experiment: setup
 	test -f out/data/synth_n500_s0/meta.json || $(PY) -m groundstation dataset synth --n 500 --seed 0 --out out/data/synth_n500_s0 --no-progress
 	$(PY) -m bo_service experiment --out experiments/paper $(EXPERIMENT_ARGS)
+
+# The finished experiment's validated model, retrained bit for bit and installed for the companion
+# (docs/experiment.md, "Shipping the better model"); refused until experiments/paper/results.json exists.
+robust-model: setup
+	test -f out/data/synth_n500_s0/meta.json || $(PY) -m groundstation dataset synth --n 500 --seed 0 --out out/data/synth_n500_s0 --no-progress
+	$(PY) -m bo_service ship --out experiments/paper --to models/helipad_robust.pt
 
 clean:
 	rm -rf $(VENV) out .pytest_cache .ruff_cache

@@ -59,13 +59,14 @@ BEST_MODEL = "best/model.pt"
 GITIGNORE = """\
 # Committed: settings, journals, train and campaign reports, logs, plots, results, best/model.pt.
 # Not committed: per-trial truth CSVs, telemetry logs and recordings, pinned model copies, checkpoints
-# of every other evaluation (each rebuilds bit for bit: bo_service reproduce), reproduce runs.
+# of every other evaluation (each rebuilds bit for bit: bo_service reproduce), reproduce and ship runs.
 truth.csv
 *.tlog
 *.mcap
 model/
 study/jobs/*/model.pt
 reproduce/
+ship/
 """
 
 

@@ -1,4 +1,4 @@
-"""``experiment`` and ``reproduce``: the paper's protocol as BO-service subcommands (see docs/experiment.md).
+"""``experiment``, ``reproduce`` and ``ship``: the paper's protocol as BO-service subcommands (docs/experiment.md).
 
 Checks run before anything is written: a bad or changed setting, a missing model or dataset, a foreign
 output folder are refused with exit status 2.
@@ -7,6 +7,7 @@ output folder are refused with exit status 2.
 from __future__ import annotations
 
 import argparse
+import json
 from pathlib import Path
 from typing import Any
 
@@ -38,6 +39,14 @@ def add_parsers(sub: Any, kv: Any) -> None:
     rep.add_argument("--evaluation", type=int, required=True, help="study journal index K")
     rep.add_argument("--trials", type=int, default=None, help="first M trials per condition (default all)")
     rep.add_argument("--tol-m", type=float, default=1e-6, help="allowed difference of a final error (m)")
+    shp = sub.add_parser(
+        "ship", help="rebuild a finished experiment's best model bit for bit and install it for the companion"
+    )
+    shp.add_argument("--out", required=True, help="experiment folder with results.json")
+    shp.add_argument("--to", required=True, help="checkpoint to write (e.g. models/helipad_robust.pt)")
+    shp.add_argument(
+        "--no-rebuild", action="store_true", help="install the committed best/model.pt (hash-checked), no training"
+    )
 
 
 def overrides(args: argparse.Namespace) -> dict[str, Any]:
@@ -113,8 +122,29 @@ def check_reproduce(args: argparse.Namespace) -> None:
         raise UsageError("--tol-m", args.tol_m, "a distance >= 0 (m)")
 
 
+def check_ship(args: argparse.Namespace) -> None:
+    from bo_service.experiment_config import SETTINGS_FILE
+    from bo_service.experiment_ship import RESULTS_FILE
+
+    out = Path(args.out)
+    if not (out / SETTINGS_FILE).is_file():
+        raise UsageError("--out", args.out, "an experiment folder made by 'bo_service experiment'",
+                         why=f"no {SETTINGS_FILE}")  # fmt: skip
+    if not (out / RESULTS_FILE).is_file():
+        raise UsageError("--out", args.out, "a finished experiment (validated best model)",
+                         why=f"no {RESULTS_FILE} yet: run 'bo_service experiment' to the end first")  # fmt: skip
+    objective = json.loads((out / SETTINGS_FILE).read_text()).get("objective")
+    if objective != "landing":
+        raise UsageError("--out", args.out, "a landing experiment", why=f"its objective is {objective!r}: no model")
+    to = Path(args.to)
+    if to.suffix != ".pt":
+        raise UsageError("--to", args.to, "a checkpoint path ending in .pt")
+    if to.is_dir():
+        raise UsageError("--to", args.to, "a file path", why="it is a directory")
+
+
 def check(args: argparse.Namespace) -> None:
-    (check_experiment if args.command == "experiment" else check_reproduce)(args)
+    {"experiment": check_experiment, "reproduce": check_reproduce, "ship": check_ship}[args.command](args)
 
 
 def cmd_experiment(args: argparse.Namespace) -> int:
@@ -151,4 +181,23 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
     return 0 if out.ok else 1
 
 
-HANDLERS = {"experiment": cmd_experiment, "reproduce": cmd_reproduce}
+def cmd_ship(args: argparse.Namespace) -> int:
+    from bo_service.experiment_ship import ship
+    from bo_service.landing import JobError
+
+    try:
+        out = ship(args.out, args.to, rebuild=not args.no_rebuild)
+    except JobError as exc:
+        print(f"ship: the rebuild failed: {exc}")
+        return 1
+    for line in out.mismatches:
+        print(f"MISMATCH {line}")
+    if not out.ok:
+        print(f"evaluation {out.evaluation}: nothing installed ({len(out.mismatches)} mismatches)")
+        return 1
+    print(f"evaluation {out.evaluation} (weights {out.weights_sha256}) installed at {out.installed}; "
+          f"provenance {out.provenance}")  # fmt: skip
+    return 0
+
+
+HANDLERS = {"experiment": cmd_experiment, "reproduce": cmd_reproduce, "ship": cmd_ship}

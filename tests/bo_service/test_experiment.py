@@ -278,11 +278,48 @@ def test_landing_protocol_through_the_ground_station_stub(tmp_path, monkeypatch,
     again = [json.loads(line) for line in calls.read_text().splitlines()][n_calls:]
     assert [a[0] for a in again] == ["train", "campaign", "campaign"]
     assert {flag(a, "--trials") for a in again if a[0] == "campaign"} == {"3"}
+
+    # ship: the best evaluation retrained (one more train call), installed with its provenance
+    shipped = tmp_path / "models" / "robust.pt"
+    n_calls = len(calls.read_text().splitlines())
+    assert main(["ship", "--out", str(out), "--to", str(tmp_path / "robust.onnx")]) == 2  # not a checkpoint path
+    assert main(["ship", "--out", str(out), "--to", str(shipped)]) == 0
+    again = [json.loads(line) for line in calls.read_text().splitlines()][n_calls:]
+    assert [a[0] for a in again] == ["train"] and flag(again[0], "--seed") == "9"
+    assert math.isclose(float(flag(again[0], "--scale")), results["best_params"]["scale"])
+    assert shipped.read_bytes() == (out / "best" / "model.pt").read_bytes()
+    prov = json.loads(shipped.with_suffix(".json").read_text())
+    assert prov["evaluation"] == k and prov["rebuilt"] and prov["params"] == results["best_params"]
+    assert prov["validation"]["day"] == results["conditions"]["day"]["after_bo"]
+    assert prov["file_sha256"] == file_sha256(shipped) and prov["weights_sha256"] == "0" * 64
+    shipped.unlink()
+    assert main(["ship", "--out", str(out), "--to", str(shipped), "--no-rebuild"]) == 0
+    assert len(calls.read_text().splitlines()) == n_calls + 1  # no training
+    assert shipped.read_bytes() == (out / "best" / "model.pt").read_bytes()
+
     train = out / "study" / "jobs" / f"{k:04d}" / "train.json"
     train.write_text(json.dumps({**json.loads(train.read_text()), "weights_sha256": "f" * 64}))
     capsys.readouterr()
     assert main(["reproduce", "--out", str(out), "--evaluation", str(k), "--trials", "3"]) == 1
     assert "MISMATCH weights_sha256" in capsys.readouterr().out
+    shipped.unlink()
+    assert main(["ship", "--out", str(out), "--to", str(shipped)]) == 1  # rebuilt 0..0, recorded f..f
+    assert "MISMATCH" in capsys.readouterr().out and not shipped.exists()  # nothing installed
+
+
+def test_ship_refuses_an_unfinished_or_synthetic_experiment(reference, tmp_path, capsys):
+    unfinished = tmp_path / "unfinished"
+    unfinished.mkdir()
+    (unfinished / "experiment.json").write_text(json.dumps({"objective": "landing"}))
+    to = str(tmp_path / "m.pt")
+    for argv, why in (
+        (["ship", "--out", str(tmp_path / "none"), "--to", to], "no experiment.json"),
+        (["ship", "--out", str(unfinished), "--to", to], "no results.json"),
+        (["ship", "--out", str(reference), "--to", to], "'synthetic'"),
+    ):
+        assert main(argv) == 2, argv
+        assert why in capsys.readouterr().err
+    assert not (tmp_path / "m.pt").exists()
 
 
 def test_torn_last_journal_line_is_skipped_and_its_job_rerun(reference, tmp_path):
