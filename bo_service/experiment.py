@@ -333,7 +333,8 @@ def run_experiment(
 ) -> ExperimentOutcome:
     """Create or resume the experiment in ``root`` and run it as far as its wall-time budget allows; each
     invocation is recorded in ``pieces.jsonl`` with its code version, and ``progress.md`` is rewritten."""
-    from bo_service.experiment_progress import append_piece, code_version, write_progress
+    from bo_service.experiment_progress import append_piece, write_progress
+    from msgs.provenance import code_version
 
     exp, cfg = open_experiment(root, config_path, overrides or {})
     started, t0 = time.time(), time.monotonic()

@@ -9,9 +9,7 @@ from __future__ import annotations
 
 import json
 import os
-import subprocess
 import time
-from pathlib import Path
 from typing import Any
 
 from bo_service.experiment import Experiment, Phase
@@ -20,22 +18,6 @@ from bo_service.experiment_report import evaluation_trace, side, wall_times
 from bo_service.journal import write_json_atomic
 
 PIECES_FILE = "pieces.jsonl"
-REPO = Path(__file__).resolve().parents[1]
-
-
-def code_version(repo: Path = REPO) -> dict[str, Any]:
-    """The git commit of ``repo`` and whether tracked files differ from it (None outside a git checkout)."""
-
-    def git(*args: str) -> str | None:
-        try:
-            out = subprocess.run(["git", "-C", str(repo), *args], capture_output=True, text=True, timeout=30)
-        except (OSError, subprocess.TimeoutExpired):
-            return None
-        return out.stdout.strip() if out.returncode == 0 else None
-
-    commit = git("rev-parse", "HEAD")
-    status = git("status", "--porcelain", "--untracked-files=no") if commit else None
-    return {"git_commit": commit, "git_dirty": None if status is None else bool(status)}
 
 
 def append_piece(exp: Experiment, record: dict[str, Any]) -> None:

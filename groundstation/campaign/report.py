@@ -19,6 +19,7 @@ from typing import Any
 
 from groundstation.campaign.config import CampaignConfig
 from groundstation.campaign.scoring import mean_std, wilson_interval
+from msgs.provenance import REPO, yaml_fingerprint
 
 SCHEMA = "vtol-campaign-report/1"
 
@@ -73,7 +74,9 @@ def build_report(
     child_start_retries: int = 0,
     startups: Sequence[dict[str, Any]] = (),
     trial_retries: int = 0,
+    provenance: dict[str, Any] | None = None,
 ) -> dict[str, Any]:
+    """``provenance``: ``flight_configs_sha256`` and ``code_versions`` (see :func:`flight_configs_sha256`)."""
     rows = sorted(results, key=lambda r: r.index)
     n = len(rows)
     n_ok = sum(r.success for r in rows)
@@ -115,6 +118,7 @@ def build_report(
         "startups": list(startups),
         "startup_wall_s": float(sum(s["wall_s"] for s in startups)),
         "settings_sha256": settings_sha256(cfg),
+        **(provenance or {}),
         "plots": plots or {},
         "trials": [r.row() for r in rows],
     }
@@ -132,6 +136,24 @@ def settings_sha256(cfg: CampaignConfig) -> str:
     return hashlib.sha256(json.dumps(data, sort_keys=True).encode()).hexdigest()
 
 
+# The YAML files the campaign's children read besides what the campaign passes them: the SITL, vehicle,
+# world, camera (and its conditions), companion and detector defaults under configs/.
+FLIGHT_CONFIGS = ("sitl.yaml", "vehicle.yaml", "world.yaml", "camera.yaml", "companion.yaml", "detector.yaml")
+
+
+def flight_config_files(cfg: CampaignConfig, configs_dir: Path = REPO / "configs") -> list[Path]:
+    files = [configs_dir / n for n in FLIGHT_CONFIGS] + sorted((configs_dir / "conditions").glob("*.yaml"))
+    files += [Path(p) for p in (cfg.processes.sitl_config, cfg.processes.companion_config) if p]
+    return files
+
+
+def flight_configs_sha256(cfg: CampaignConfig, configs_dir: Path = REPO / "configs") -> str:
+    """Fingerprint of the parsed YAML the SITL and companion read (:data:`FLIGHT_CONFIGS`, every condition,
+    and the ``processes`` config paths): a resume after changing any of them is refused. The code itself
+    is not fingerprinted: each run appends its git version to the report's ``code_versions``."""
+    return yaml_fingerprint(flight_config_files(cfg, configs_dir))
+
+
 class ResumeError(ValueError):
     """A report that cannot be resumed with these settings; the message says why."""
 
@@ -141,6 +163,7 @@ class Resumable:
     results: dict[int, TrialResult]
     wall_time_s: float
     model_sha256: str | None
+    code_versions: list[dict[str, Any]]
 
 
 def load_resumable(path: str | Path, cfg: CampaignConfig) -> Resumable | None:
@@ -162,6 +185,12 @@ def load_resumable(path: str | Path, cfg: CampaignConfig) -> Resumable | None:
             f"{p}: flown with other settings (condition {rep.get('condition')!r}, seed {rep.get('seed')}, "
             f"clock {rep.get('clock')!r} or start/scoring/trial/process fields differ); use a new --out"
         )
+    flown_with = rep.get("flight_configs_sha256")
+    if flown_with is not None and flown_with != flight_configs_sha256(cfg):
+        raise ResumeError(
+            f"{p}: flown with other SITL or companion configs (one of configs/{{{','.join(FLIGHT_CONFIGS)}}}, "
+            "configs/conditions/ or the processes config files changed since); use a new --out"
+        )
     fields = set(TrialResult.__dataclass_fields__)
     results: dict[int, TrialResult] = {}
     for row in rep.get("trials", []):
@@ -172,7 +201,8 @@ def load_resumable(path: str | Path, cfg: CampaignConfig) -> Resumable | None:
         res = TrialResult(**vals)
         if res.index < cfg.trials:
             results[res.index] = res
-    return Resumable(results, float(rep.get("wall_time_s", 0.0)), rep.get("model_sha256"))
+    return Resumable(results, float(rep.get("wall_time_s", 0.0)), rep.get("model_sha256"),
+                     list(rep.get("code_versions") or []))  # fmt: skip
 
 
 def write_report(path: str | Path, report: dict[str, Any]) -> None:

@@ -28,6 +28,7 @@ from groundstation.campaign.report import (
     TrialResult,
     build_report,
     file_sha256,
+    flight_configs_sha256,
     load_resumable,
     write_report,
 )
@@ -35,6 +36,7 @@ from groundstation.campaign.starts import TrialStart, trial_starts
 from groundstation.campaign.trial import Interrupted
 from groundstation.campaign.worker import TrialWorker
 from msgs.profiling import name_os_thread
+from msgs.provenance import code_version
 
 log = logging.getLogger(__name__)
 
@@ -52,6 +54,7 @@ class CampaignState:
     workers: list[Any] = field(default_factory=list)  # TrialWorker, or the Ray executor's handles
 
     wall_before_s: float = 0.0  # wall time of the runs this one resumes
+    provenance: dict[str, Any] = field(default_factory=dict)  # flight_configs_sha256, code_versions
     _probe_claimed: bool = False
     _lock: threading.Lock = field(default_factory=threading.Lock)
 
@@ -66,6 +69,7 @@ class CampaignState:
             self.cfg, list(self.results.values()), self.wall_before_s + time.monotonic() - self.wall0, complete,
             self.model_sha256, self.probe, plots, sum(w.start_failures for w in self.workers),
             [s for w in self.workers for s in w.startups], sum(w.trial_retries for w in self.workers),
+            self.provenance,
         )
 
 
@@ -181,6 +185,14 @@ def run_campaign(
             )
         st.results, st.wall_before_s = dict(earlier.results), earlier.wall_time_s
         log.info("resuming %s: %d of %d trials done", report_path, len(st.results), cfg.trials)
+    version = {**code_version(), "trials_before": len(st.results)}
+    versions = earlier.code_versions if earlier is not None else []
+    if versions and {k: versions[-1].get(k) for k in ("git_commit", "git_dirty")} != {
+        k: version[k] for k in ("git_commit", "git_dirty")
+    }:
+        log.warning("%s: resumed with other code (%s) than its last run (%s); report.json lists both",
+                    report_path, version, versions[-1])  # fmt: skip
+    st.provenance = {"flight_configs_sha256": flight_configs_sha256(cfg), "code_versions": [*versions, version]}
     write_report(report_path, st.report(complete=False))
     starts = schedule(trial_starts(cfg.seed, cfg.trials, cfg.start), set(st.results), cfg.order)
     old_term = signal.signal(signal.SIGTERM, _raise_interrupt) if _is_main_thread() else None

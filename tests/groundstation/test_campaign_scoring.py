@@ -156,3 +156,28 @@ def test_report_schema_stats_and_plots(tmp_path):
     back = json.loads((tmp_path / "r.json").read_text())
     assert back == json.loads(json.dumps(rep))
     assert not list(tmp_path.glob(".r.json.tmp*"))
+
+
+def test_resume_is_refused_after_a_flight_config_changes_and_records_the_code(tmp_path):
+    from groundstation.campaign.report import ResumeError, flight_configs_sha256, load_resumable
+
+    companion_yaml = tmp_path / "companion.yaml"
+    companion_yaml.write_text("detector:\n  min_confidence: 0.25\n")
+    cfg = CampaignConfig.model_validate({"trials": 2, "processes": {"companion_config": str(companion_yaml)}})
+    versions = [{"git_commit": "c0ffee", "git_dirty": False, "trials_before": 0}]
+    prov = {"flight_configs_sha256": flight_configs_sha256(cfg), "code_versions": versions}
+    rep = build_report(cfg, [_result(0, True, 1.0)], wall_time_s=5.0, complete=False, model_sha256="ab",
+                       provenance=prov)  # fmt: skip
+    write_report(tmp_path / "r.json", rep)
+    back = load_resumable(tmp_path / "r.json", cfg)
+    assert sorted(back.results) == [0] and back.code_versions == versions
+
+    companion_yaml.write_text("# a comment does not count\ndetector: {min_confidence: 0.25}\n")
+    assert load_resumable(tmp_path / "r.json", cfg) is not None  # same parsed content
+    companion_yaml.write_text("detector:\n  min_confidence: 0.3\n")
+    with pytest.raises(ResumeError, match="other SITL or companion configs"):
+        load_resumable(tmp_path / "r.json", cfg)
+
+    old = {k: v for k, v in rep.items() if k not in prov}  # a report from before the fingerprint
+    write_report(tmp_path / "old.json", old)
+    assert load_resumable(tmp_path / "old.json", cfg).code_versions == []
