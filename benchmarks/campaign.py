@@ -123,8 +123,13 @@ def budget(threads: dict[tuple[str, str], float], sitl: list[dict], comp: list[d
     zen = sum(s for (role, name), s in threads.items() if name == "zenoh")
     decode, detect = _stage(comp, "camera", "decode"), _stage(comp, "loop", "detect")
     track = sum(_stage(comp, "loop", k) for k in ("track", "control", "ack"))
-    physics = _stage(sitl, "sim_loop", "physics") + sum(s for (r, n), s in threads.items() if r == "sitl" and n.startswith("tf_"))
-    loop_stages = {k: _stage(sitl, "sim_loop", k) for k in ("autopilot", "telemetry", "truth", "frame", "sim_control", "physics")}
+    physics = _stage(sitl, "sim_loop", "physics") + sum(
+        s for (r, n), s in threads.items() if r == "sitl" and n.startswith("tf_")
+    )
+    loop_stages = {
+        k: _stage(sitl, "sim_loop", k)
+        for k in ("autopilot", "telemetry", "truth", "frame", "sim_control", "physics")
+    }
     sitl_loop_rest = max(0.0, t[("sitl", "sitl-loop")] - sum(loop_stages.values()) - startup["sitl"])
     comp_loop_rest = max(0.0, t[("companion", "comp-loop")] - track - startup["companion"])
     vision_rest = max(0.0, t[("companion", "comp-vision")] - decode - detect)
@@ -222,11 +227,15 @@ def main() -> int:
     with tempfile.TemporaryDirectory(prefix="bench_campaign_") as tmp:
         out = Path(args.out) if args.out else Path(tmp)
         out.mkdir(parents=True, exist_ok=True)
-        pinned = out / "model.pt"  # every run flies the same bytes even if the shipped model is rebuilt meanwhile
+        pinned = (
+            out / "model.pt"
+        )  # every run flies the same bytes even if the shipped model is rebuilt meanwhile
         shutil.copyfile(ROOT / args.model, pinned)
         args.model = str(pinned)
         load0 = os.getloadavg()
-        results = [run_one(c, int(w), args, out) for c in args.conditions.split(",") for w in args.workers.split(",")]
+        results = [
+            run_one(c, int(w), args, out) for c in args.conditions.split(",") for w in args.workers.split(",")
+        ]
     print_table(results)
     same = {c: len({json.dumps(r["rows"], sort_keys=True) for r in results if r["condition"] == c}) == 1
             for c in args.conditions.split(",")}  # fmt: skip

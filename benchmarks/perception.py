@@ -71,14 +71,21 @@ def train_images_per_s(cfg, data, steps: int = 6) -> float:
         idx = range(step * tcfg.batch_size, (step + 1) * tcfg.batch_size)
         imgs, poss, tgts = [], [], []
         for i in idx:
-            img, boxes = augment(data.images[i % len(data)], data.boxes[i % len(data)], 0.5, 0.4, sample_rng(0, 0, i))
+            img, boxes = augment(
+                data.images[i % len(data)], data.boxes[i % len(data)], 0.5, 0.4, sample_rng(0, 0, i)
+            )
             p, t = assign_targets(boxes, c, s)
             imgs.append(img[..., ::-1])
             poss.append(p)
             tgts.append(t)
         x = torch.from_numpy(np.ascontiguousarray(np.stack(imgs))).permute(0, 3, 1, 2).float() / 255.0
-        loss, _ = detection_loss(flatten_outputs(model(x)), torch.from_numpy(np.stack(poss)),
-                                 torch.from_numpy(np.stack(tgts)), c_t, s_t)
+        loss, _ = detection_loss(
+            flatten_outputs(model(x)),
+            torch.from_numpy(np.stack(poss)),
+            torch.from_numpy(np.stack(tgts)),
+            c_t,
+            s_t,
+        )
         opt.zero_grad()
         loss.backward()
         opt.step()
@@ -90,7 +97,12 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--model", default=str(REPO / "models" / "helipad.pt"))
     ap.add_argument("--data", default=str(REPO / "out" / "make-model" / f"synth_n{DEFAULT_N_TILES}_s0"))
-    ap.add_argument("--sitl-frames-per-band", type=int, default=4, help="SITL frames per altitude band and condition (0: skip)")
+    ap.add_argument(
+        "--sitl-frames-per-band",
+        type=int,
+        default=4,
+        help="SITL frames per altitude band and condition (0: skip)",
+    )
     ap.add_argument("--json", default=None)
     args = ap.parse_args()
     logging.basicConfig(level=logging.WARNING)
@@ -98,7 +110,9 @@ def main() -> int:
     load_1min = os.getloadavg()[0]
     p50_1, p99_1, cpu_1 = latency_ms(det, 1)
     p50, p99, cpu_2 = latency_ms(det, 2)
-    search_p50, search_p99, search_cpu = latency_ms(TiledDetector(det, 2), 2) if isinstance(det, Detector) else (0, 0, 0)
+    search_p50, search_p99, search_cpu = (
+        latency_ms(TiledDetector(det, 2), 2) if isinstance(det, Detector) else (0, 0, 0)
+    )
     ensure_synth(Path(args.data), DEFAULT_N_TILES, 0)
     tcfg = load_train_config()
     val = load_split(args.data, "val", det.cfg.input_size_px)
@@ -108,27 +122,51 @@ def main() -> int:
     sitl = {}
     if args.sitl_frames_per_band > 0:
         sitl = evaluate_on_sitl_frames(det, CONDITIONS, args.sitl_frames_per_band, seed=0)
-    out = {"model": args.model, "input_size_px": det.cfg.input_size_px,
-           "latency_ms_p50_2threads": p50, "latency_ms_p99_2threads": p99,
-           "latency_ms_p50_1thread_baseline": p50_1, "latency_ms_p99_1thread_baseline": p99_1,
-           "speedup_2_vs_1_thread": p50_1 / p50, "cpu_ms_per_frame_1thread": cpu_1,
-           "cpu_ms_per_frame_2threads": cpu_2, "load_average_1min_at_start": load_1min, "cpu_count": os.cpu_count(), "latency_target_ms": LATENCY_TARGET_MS,
-           "p50_over_target": p50 / LATENCY_TARGET_MS, "train_images_per_s_1thread": ips,
-           "search_2x2_latency_ms_p50_2threads": search_p50, "search_2x2_latency_ms_p99_2threads": search_p99,
-           "search_2x2_cpu_ms_per_frame_2threads": search_cpu, "search_2x2_over_tracking_p50": search_p50 / p50,
-           "synthetic_val": {**acc, "n_images": len(val)}, "sitl_frames": sitl}
-    print(f"latency p50 {p50:.1f} ms / p99 {p99:.1f} ms (2 threads); 1-thread baseline p50 {p50_1:.1f} ms "
-          f"-> x{p50_1 / p50:.2f}; target {LATENCY_TARGET_MS:.0f} ms -> {p50 / LATENCY_TARGET_MS:.2f} of it")
-    print(f"CPU time per frame: {cpu_1:.1f} ms (1 thread), {cpu_2:.1f} ms (2 threads, summed); "
-          f"load average {load_1min:.1f} on {os.cpu_count()} cores when started")
-    print(f"search step (whole frame + 2x2 crops, one batch of 5): p50 {search_p50:.1f} ms / p99 {search_p99:.1f} ms "
-          f"(2 threads) = x{search_p50 / p50:.2f} the tracking detector; {1000 / max(search_p50, 1e-9):.0f} frames/s")
+    out = {
+        "model": args.model,
+        "input_size_px": det.cfg.input_size_px,
+        "latency_ms_p50_2threads": p50,
+        "latency_ms_p99_2threads": p99,
+        "latency_ms_p50_1thread_baseline": p50_1,
+        "latency_ms_p99_1thread_baseline": p99_1,
+        "speedup_2_vs_1_thread": p50_1 / p50,
+        "cpu_ms_per_frame_1thread": cpu_1,
+        "cpu_ms_per_frame_2threads": cpu_2,
+        "load_average_1min_at_start": load_1min,
+        "cpu_count": os.cpu_count(),
+        "latency_target_ms": LATENCY_TARGET_MS,
+        "p50_over_target": p50 / LATENCY_TARGET_MS,
+        "train_images_per_s_1thread": ips,
+        "search_2x2_latency_ms_p50_2threads": search_p50,
+        "search_2x2_latency_ms_p99_2threads": search_p99,
+        "search_2x2_cpu_ms_per_frame_2threads": search_cpu,
+        "search_2x2_over_tracking_p50": search_p50 / p50,
+        "synthetic_val": {**acc, "n_images": len(val)},
+        "sitl_frames": sitl,
+    }
+    print(
+        f"latency p50 {p50:.1f} ms / p99 {p99:.1f} ms (2 threads); 1-thread baseline p50 {p50_1:.1f} ms "
+        f"-> x{p50_1 / p50:.2f}; target {LATENCY_TARGET_MS:.0f} ms -> {p50 / LATENCY_TARGET_MS:.2f} of it"
+    )
+    print(
+        f"CPU time per frame: {cpu_1:.1f} ms (1 thread), {cpu_2:.1f} ms (2 threads, summed); "
+        f"load average {load_1min:.1f} on {os.cpu_count()} cores when started"
+    )
+    print(
+        f"search step (whole frame + 2x2 crops, one batch of 5): p50 {search_p50:.1f} ms / p99 {search_p99:.1f} ms "
+        f"(2 threads) = x{search_p50 / p50:.2f} the tracking detector; {1000 / max(search_p50, 1e-9):.0f} frames/s"
+    )
     print(f"training {ips:.1f} images/s (1 thread, input {det.cfg.input_size_px} px)")
-    print(f"synthetic val ({len(val)} images): mAP50 {acc['map50']:.3f}  mAP50-95 {acc['map50_95']:.3f}  "
-          f"P {acc['precision']:.3f}  R {acc['recall']:.3f}")
+    print(
+        f"synthetic val ({len(val)} images): mAP50 {acc['map50']:.3f}  mAP50-95 {acc['map50_95']:.3f}  "
+        f"P {acc['precision']:.3f}  R {acc['recall']:.3f}"
+    )
     for cond, bands in sitl.items():
-        cells = "  ".join(f"{b}: R {v['recall']:.2f} conf {v['mean_confidence']:.2f} (n={v['frames_in_view']})"
-                          for b, v in bands.items() if b != "probe")
+        cells = "  ".join(
+            f"{b}: R {v['recall']:.2f} conf {v['mean_confidence']:.2f} (n={v['frames_in_view']})"
+            for b, v in bands.items()
+            if b != "probe"
+        )
         print(f"SITL {cond:<10} {cells}")
     if args.json:
         Path(args.json).parent.mkdir(parents=True, exist_ok=True)

@@ -342,7 +342,9 @@ def run_experiment(
     status = "failed"  # a piece killed by a signal writes no line (its finished jobs still count)
     try:
         outcome = runner.run()
-        status = "finished" if outcome.finished else f"stopped at phase {outcome.phase.value} (wall-time budget)"
+        status = (
+            "finished" if outcome.finished else f"stopped at phase {outcome.phase.value} (wall-time budget)"
+        )
         return outcome
     finally:
         append_piece(exp, {

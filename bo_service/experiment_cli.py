@@ -45,7 +45,9 @@ def add_parsers(sub: Any, kv: Any) -> None:
     shp.add_argument("--out", required=True, help="experiment folder with results.json")
     shp.add_argument("--to", required=True, help="checkpoint to write (e.g. models/helipad_robust.pt)")
     shp.add_argument(
-        "--no-rebuild", action="store_true", help="install the committed best/model.pt (hash-checked), no training"
+        "--no-rebuild",
+        action="store_true",
+        help="install the committed best/model.pt (hash-checked), no training",
     )
 
 
@@ -135,7 +137,9 @@ def check_ship(args: argparse.Namespace) -> None:
                          why=f"no {RESULTS_FILE} yet: run 'bo_service experiment' to the end first")  # fmt: skip
     objective = json.loads((out / SETTINGS_FILE).read_text()).get("objective")
     if objective != "landing":
-        raise UsageError("--out", args.out, "a landing experiment", why=f"its objective is {objective!r}: no model")
+        raise UsageError(
+            "--out", args.out, "a landing experiment", why=f"its objective is {objective!r}: no model"
+        )
     to = Path(args.to)
     if to.suffix != ".pt":
         raise UsageError("--to", args.to, "a checkpoint path ending in .pt")

@@ -61,7 +61,9 @@ def progress_json(exp: Experiment, cfg: ExperimentConfig) -> dict[str, Any]:
         "phases_done": done,
         "campaigns": campaigns,
         "study": {"evaluations": len(trace), "budget": cfg.init_points + cfg.iterations, "trace": trace},
-        "wall_time_s": wall_times(exp, cfg) if study.exists() else {
+        "wall_time_s": wall_times(exp, cfg)
+        if study.exists()
+        else {
             p.value: sum(r["wall_s"] for r in exp.records("campaign") if r["phase"] == p.value)
             for p in (Phase.BASELINE, Phase.VALIDATION)
         },
@@ -77,7 +79,9 @@ def _cell(s: dict[str, Any]) -> str:
 
 
 def _probe(p: dict[str, Any] | None) -> str:
-    return "-" if not p or p.get("mean") is None else f"{p['mean']:.2f} (max {p.get('max', float('nan')):.2f})"
+    return (
+        "-" if not p or p.get("mean") is None else f"{p['mean']:.2f} (max {p.get('max', float('nan')):.2f})"
+    )
 
 
 def render_progress(cfg: ExperimentConfig, prog: dict[str, Any]) -> str:

@@ -50,7 +50,9 @@ def ship(root: str | Path, target: str | Path, rebuild: bool = True) -> ShipOutc
     exp = Experiment(root)
     results_path = exp.root / RESULTS_FILE
     if not results_path.is_file():
-        raise ValueError(f"{exp.root}: no {RESULTS_FILE}; only a validated (finished) experiment ships a model")
+        raise ValueError(
+            f"{exp.root}: no {RESULTS_FILE}; only a validated (finished) experiment ships a model"
+        )
     scfg = exp.study.settings()
     if scfg.objective is not ObjectiveKind.LANDING:
         raise ValueError(f"{exp.root}: a {scfg.objective.value} experiment trains no detector to ship")
@@ -60,14 +62,18 @@ def ship(root: str | Path, target: str | Path, rebuild: bool = True) -> ShipOutc
     want_weights = study_rec.get("weights_sha256")
     out = ShipOutcome(k, want_weights)
     if int(study_rec["best_evaluation"]) != k:
-        out.mismatches.append(f"results.json names evaluation {k}, the journal {study_rec['best_evaluation']}")
+        out.mismatches.append(
+            f"results.json names evaluation {k}, the journal {study_rec['best_evaluation']}"
+        )
     from groundstation.campaign.report import file_sha256
 
     best = exp.root / BEST_MODEL
     if not best.is_file():
         out.mismatches.append(f"{best}: missing (the committed best checkpoint)")
     elif file_sha256(best) != results["best_model_sha256"]:
-        out.mismatches.append(f"{best}: sha256 {file_sha256(best)}, results.json says {results['best_model_sha256']}")
+        out.mismatches.append(
+            f"{best}: sha256 {file_sha256(best)}, results.json says {results['best_model_sha256']}"
+        )
     job_dir = exp.study.job_dir(k)
     recorded_train = read_json(job_dir / "train.json") if (job_dir / "train.json").is_file() else {}
     if recorded_train.get("weights_sha256") != want_weights:

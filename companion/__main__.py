@@ -81,7 +81,9 @@ def main(argv: list[str] | None = None) -> int:
             d.model_path, {"num_threads": d.num_threads, "conf_threshold": d.min_confidence}, d.runtime
         )
     except (FileNotFoundError, ValueError) as exc:
-        raise UsageError("--model", str(cfg.detector.model_path), "a loadable detector", why=one_line(exc)) from None
+        raise UsageError(
+            "--model", str(cfg.detector.model_path), "a loadable detector", why=one_line(exc)
+        ) from None
     from mavsdk.asyncio import MavsdkError
 
     try:
@@ -103,11 +105,15 @@ def check_inputs(cfg, args: argparse.Namespace) -> None:
     if cfg.link.mavlink_url:
         check_mavsdk_url("--mavlink" if args.mavlink else "link.mavlink_url", cfg.link.mavlink_url)
     if cfg.link.zenoh_connect:
-        check_endpoint("--zenoh-connect" if args.zenoh_connect else "link.zenoh_connect", cfg.link.zenoh_connect)
+        check_endpoint(
+            "--zenoh-connect" if args.zenoh_connect else "link.zenoh_connect", cfg.link.zenoh_connect
+        )
     src = cfg.camera.source.removeprefix("opencv:")
     is_file = cfg.camera.source.startswith("opencv:") and not src.isdigit() and "://" not in src
     if is_file and not src.startswith("/dev/"):
-        check_file("--camera", src, "'zenoh', or opencv: with a device index, an existing video file or a URL")
+        check_file(
+            "--camera", src, "'zenoh', or opencv: with a device index, an existing video file or a URL"
+        )
     if args.stats_json:
         check_out_file("--stats-json", args.stats_json)
     check_model("--model" if args.model else "detector.model_path", cfg.detector.model_path)

@@ -253,7 +253,9 @@ class Runtime:
             self.selector.reset()
             self._target = None
             self._last_stamp_us = None
-            self._frames_after = time.monotonic()  # a frame that came before the command is not this landing's
+            self._frames_after = (
+                time.monotonic()
+            )  # a frame that came before the command is not this landing's
             return None
         self.mission.request_abort()
         return None

@@ -62,16 +62,25 @@ class DetectorConfig(FrozenConfig):
         1, ge=1, le=64, description="torch threads for inference; 1 on a shared 2-core computer (2 spin)"
     )
     pad_side_m: float = Field(
-        20.0, ge=0, le=500, description="side of the touchdown square the companion lands on (the "
+        20.0,
+        ge=0,
+        le=500,
+        description="side of the touchdown square the companion lands on (the "
         "landing site's survey); with size_gate_ratio, detections of another size are ignored; 0 = no gate [m]",
     )
     size_gate_ratio: float = Field(
-        2.0, ge=0, le=100, description="a detection counts only if its longer side, on the ground at the "
+        2.0,
+        ge=0,
+        le=100,
+        description="a detection counts only if its longer side, on the ground at the "
         "vehicle's height, is within this factor of pad_side_m (cars, roof details and whole-frame boxes "
         "are not a 20 m pad); 0 = off",
     )
     search_tiles: int = Field(
-        2, ge=0, le=4, description="while nothing is tracked (or the target is smaller than search_below_px), "
+        2,
+        ge=0,
+        le=4,
+        description="while nothing is tracked (or the target is smaller than search_below_px), "
         "detect on the whole frame plus search_tiles x search_tiles overlapping crops in one batch "
         "(companion/perception/tiled.py; 2: a pad 120 m below at ~28 px instead of 16 px); 0 = off",
     )
@@ -79,11 +88,15 @@ class DetectorConfig(FrozenConfig):
         0.5, ge=0, le=1, description="the search step's own score floor (more crops see more clutter)"
     )
     search_below_px: float = Field(
-        48.0, ge=0, le=10000, description="a target narrower than this (in frame pixels; 48 px is a 20 m "
+        48.0,
+        ge=0,
+        le=10000,
+        description="a target narrower than this (in frame pixels; 48 px is a 20 m "
         "pad ~95 m below through 90 deg on 448 px) is still searched for with the crops [px]",
     )
     runtime: Literal["torch", "onnx"] = Field(
-        "torch", description="inference runtime for a .pt checkpoint: torch, or onnx (the same weights "
+        "torch",
+        description="inference runtime for a .pt checkpoint: torch, or onnx (the same weights "
         "exported once to ONNX, cached by their sha256, and run by onnxruntime: raw outputs within 1e-5 of "
         "torch's, about a third less CPU per frame)",
     )
@@ -150,7 +163,10 @@ class MissionConfig(FrozenConfig):
         2.0, ge=0, le=60, description="with nothing seen, hold this long before moving to search_height_m [s]"
     )
     search_height_m: float = Field(
-        60.0, gt=1, le=1000, description="height the search climbs or descends to and holds: the lens's "
+        60.0,
+        gt=1,
+        le=1000,
+        description="height the search climbs or descends to and holds: the lens's "
         "view there covers the start box (+-40 m at 90 deg) and the detector still sees the pad at night [m]",
     )
     search_speed_m_s: float = Field(
@@ -161,7 +177,8 @@ class MissionConfig(FrozenConfig):
     )
     lost_after_s: float = Field(1.0, gt=0, le=30, description="no confirmed target for this long -> lost [s]")
     coast_between_fixes: bool = Field(
-        True, description="target unseen but not yet lost (lost_after_s): keep the last fix's velocity "
+        True,
+        description="target unseen but not yet lost (lost_after_s): keep the last fix's velocity "
         "command instead of stopping (a detector that sees the pad in some frames only); false: stop and hold",
     )
     blind_final_max_height_m: float = Field(

@@ -13,16 +13,28 @@ from msgs.cli import ExitCode, closest, guard, listing
 
 COMMANDS: dict[str, tuple[str, str]] = {
     # name: (module, one-line help)
-    "dataset": ("groundstation.dataset.cli", "build datasets: 'synth' (generator) or 'helipadcat' (importer)"),
-    "train": ("groundstation.perception.train_cli", "train or fine-tune the detector with (scale, brightness)"),
-    "evaluate": ("groundstation.perception.evaluate_cli", "mAP50, mAP50-95, precision, recall of a checkpoint"),
+    "dataset": (
+        "groundstation.dataset.cli",
+        "build datasets: 'synth' (generator) or 'helipadcat' (importer)",
+    ),
+    "train": (
+        "groundstation.perception.train_cli",
+        "train or fine-tune the detector with (scale, brightness)",
+    ),
+    "evaluate": (
+        "groundstation.perception.evaluate_cli",
+        "mAP50, mAP50-95, precision, recall of a checkpoint",
+    ),
     "ensemble": ("groundstation.perception.ensemble_cli", "train the k-model subsampling ensemble"),
     "make-model": ("groundstation.perception.make_model", "reproduce models/helipad.pt deterministically"),
     "record": ("groundstation.record", "save camera frames received over Zenoh to disk"),
     "launch": ("groundstation.launch", "start a SITL and a companion, land once, report"),
     "campaign": ("groundstation.campaign.cli", "run a landing campaign and score it from truth"),
     "demo": ("groundstation.demo", "a short campaign, day and night, with the shipped model"),
-    "view": ("groundstation.recording.view", "watch a flight in Foxglove: --live over WebSocket, or a recording"),
+    "view": (
+        "groundstation.recording.view",
+        "watch a flight in Foxglove: --live over WebSocket, or a recording",
+    ),
 }
 
 
@@ -50,7 +62,9 @@ def main(argv: list[str] | None = None) -> int:
     if not argv or argv[0] in ("-h", "--help"):
         print(_usage())
         if not argv:
-            print(f"python -m groundstation: command: none given; allowed: {listing(COMMANDS)}", file=sys.stderr)
+            print(
+                f"python -m groundstation: command: none given; allowed: {listing(COMMANDS)}", file=sys.stderr
+            )
         return ExitCode.OK if argv else ExitCode.USAGE
     name, rest = argv[0], argv[1:]
     if name not in COMMANDS:

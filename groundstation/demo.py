@@ -37,12 +37,21 @@ def main(argv: list[str] | None = None) -> int:
     for cond in args.conditions:
         out = Path(args.out) / cond
         try:
-            cfg = load_campaign_config(None, {
-                "trials": args.trials, "condition": cond, "seed": args.seed, "workers": args.workers,
-                "model": args.model, "out_dir": str(out),
-            })
+            cfg = load_campaign_config(
+                None,
+                {
+                    "trials": args.trials,
+                    "condition": cond,
+                    "seed": args.seed,
+                    "workers": args.workers,
+                    "model": args.model,
+                    "out_dir": str(out),
+                },
+            )
         except ConfigError as exc:
-            raise config_refusal(exc, {"trials": "--trials", "seed": "--seed", "workers": "--workers", "model": "--model"}) from None
+            raise config_refusal(
+                exc, {"trials": "--trials", "seed": "--seed", "workers": "--workers", "model": "--model"}
+            ) from None
         check_campaign(cfg)
         print(f"\n== demo campaign: {cond}, {args.trials} trials, seed {args.seed} ==", flush=True)
         rc = run(cfg, out / "report.json")

@@ -33,11 +33,19 @@ log = logging.getLogger(__name__)
 
 
 def build_parser() -> argparse.ArgumentParser:
-    ap = argparse.ArgumentParser(prog="python -m groundstation launch", description="Start a pair and land once.")
+    ap = argparse.ArgumentParser(
+        prog="python -m groundstation launch", description="Start a pair and land once."
+    )
     ap.add_argument("--config", help="campaign YAML for limits and scoring (default configs/campaign.yaml)")
     ap.add_argument("--condition")
-    ap.add_argument("--start-ned", nargs=3, type=float, metavar=("N", "E", "D"), default=(8.0, 0.0, -30.0),
-                    help="start relative to the pad, m (default 8 0 -30)")
+    ap.add_argument(
+        "--start-ned",
+        nargs=3,
+        type=float,
+        metavar=("N", "E", "D"),
+        default=(8.0, 0.0, -30.0),
+        help="start relative to the pad, m (default 8 0 -30)",
+    )
     ap.add_argument("--yaw-deg", type=float, default=0.0)
     ap.add_argument("--seed", type=int, help="sim seed (wind, turbulence)")
     ap.add_argument("--clock", choices=["realtime", "lockstep"])
@@ -53,7 +61,9 @@ def build_parser() -> argparse.ArgumentParser:
     return ap
 
 
-def launch(cfg: CampaignConfig, start: TrialStart, report_path: Path, stop: threading.Event) -> dict[str, Any]:
+def launch(
+    cfg: CampaignConfig, start: TrialStart, report_path: Path, stop: threading.Event
+) -> dict[str, Any]:
     """Run one landing on a fresh pair and write the report; the pair is always stopped."""
     from groundstation.campaign.plots import plot_campaign
 
@@ -71,11 +81,20 @@ def launch(cfg: CampaignConfig, start: TrialStart, report_path: Path, stop: thre
     rep = build_report(cfg, [res], time.monotonic() - wall0, True, file_sha256(model))
     rep["plots"] = plot_campaign(rep, out, cfg.scoring.rest_height_m)
     report = {
-        "success": res.success, "final_error_xy_m": res.final_error_xy_m, "final_error_z_m": res.final_error_z_m,
-        "duration_s": res.duration_s, "outcome": res.outcome, "reason": res.reason,
-        "wall_time_s": rep["wall_time_s"], "trial": res.row(), "plots": rep["plots"],
+        "success": res.success,
+        "final_error_xy_m": res.final_error_xy_m,
+        "final_error_z_m": res.final_error_z_m,
+        "duration_s": res.duration_s,
+        "outcome": res.outcome,
+        "reason": res.reason,
+        "wall_time_s": rep["wall_time_s"],
+        "trial": res.row(),
+        "plots": rep["plots"],
         "recording": "recording.mcap" if cfg.record else None,
-        "condition": cfg.condition, "clock": cfg.clock.value, "model": cfg.model, "model_sha256": rep["model_sha256"],
+        "condition": cfg.condition,
+        "clock": cfg.clock.value,
+        "model": cfg.model,
+        "model_sha256": rep["model_sha256"],
     }
     write_report(report_path, report)
     return report
@@ -88,7 +107,9 @@ def main(argv: list[str] | None = None) -> int:
 
         return external_main(argv)
     args = build_parser().parse_args(argv)
-    logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING, format="%(levelname)s %(name)s: %(message)s")
+    logging.basicConfig(
+        level=logging.INFO if args.verbose else logging.WARNING, format="%(levelname)s %(name)s: %(message)s"
+    )
     args.trials, args.workers, args.no_progress = 1, 1, True
     from groundstation.validate import CAMPAIGN_FLAGS, campaign_set_keys, check_campaign, check_start_ned
 
@@ -111,9 +132,15 @@ def main(argv: list[str] | None = None) -> int:
         stop.set()
         print("launch: interrupted", file=sys.stderr)
         return ExitCode.INTERRUPTED
-    err = "-" if rep["final_error_xy_m"] is None else f"{rep['final_error_xy_m']:.2f} m xy, {rep['final_error_z_m']:+.2f} m z"
-    print(f"{rep['outcome']}: success={rep['success']} error {err}, {rep['duration_s']:.1f} s sim, "
-          f"{rep['wall_time_s']:.1f} s wall" + (f" ({rep['reason']})" if rep["reason"] else ""))
+    err = (
+        "-"
+        if rep["final_error_xy_m"] is None
+        else f"{rep['final_error_xy_m']:.2f} m xy, {rep['final_error_z_m']:+.2f} m z"
+    )
+    print(
+        f"{rep['outcome']}: success={rep['success']} error {err}, {rep['duration_s']:.1f} s sim, "
+        f"{rep['wall_time_s']:.1f} s wall" + (f" ({rep['reason']})" if rep["reason"] else "")
+    )
     for name, rel in rep["plots"].items():
         print(f"plot {name}: {Path(cfg.out_dir) / rel}")
     if rep["recording"]:

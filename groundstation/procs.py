@@ -63,7 +63,9 @@ def _child_setup() -> None:  # runs in the child between fork and exec
 class Child:
     """One supervised child process with its output teed to ``log_path``."""
 
-    def __init__(self, name: str, argv: Sequence[str], log_path: str | Path, env: dict[str, str] | None = None):
+    def __init__(
+        self, name: str, argv: Sequence[str], log_path: str | Path, env: dict[str, str] | None = None
+    ):
         self.name = name
         self.argv = list(argv)
         self.log_path = Path(log_path)
@@ -75,8 +77,15 @@ class Child:
         self._log.write(f"# {time.strftime('%H:%M:%S')} start: {' '.join(self.argv)}\n")
         try:
             self.proc = subprocess.Popen(
-                self.argv, stdin=subprocess.DEVNULL, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
-                env=full_env, start_new_session=True, preexec_fn=_child_setup, text=True, bufsize=1,
+                self.argv,
+                stdin=subprocess.DEVNULL,
+                stdout=subprocess.PIPE,
+                stderr=subprocess.STDOUT,
+                env=full_env,
+                start_new_session=True,
+                preexec_fn=_child_setup,
+                text=True,
+                bufsize=1,
             )
         except OSError as exc:
             self._log.close()

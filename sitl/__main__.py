@@ -83,7 +83,9 @@ def set_overrides(items: list[str]) -> dict:
         name, sep, value = item.partition("=")
         name = name.strip()
         if not sep or not name:
-            raise UsageError("--set", item, "PARAM=VALUE (an autopilot parameter) or a.b=VALUE (a config field)")
+            raise UsageError(
+                "--set", item, "PARAM=VALUE (an autopilot parameter) or a.b=VALUE (a config field)"
+            )
         if "." in name:
             check_override_keys(SitlConfig, [name])
             o[name] = yaml.safe_load(value)
@@ -96,7 +98,9 @@ def set_overrides(items: list[str]) -> dict:
         try:
             number = float(value)
         except ValueError:
-            raise UsageError(f"--set {name}", value, f"a number in [{spec.lo:g}, {spec.hi:g}] {spec.unit}") from None
+            raise UsageError(
+                f"--set {name}", value, f"a number in [{spec.lo:g}, {spec.hi:g}] {spec.unit}"
+            ) from None
         try:
             ParamStore({name: number})
         except ParamError:
@@ -129,7 +133,9 @@ def check_inputs(cfg, args: argparse.Namespace, ports) -> None:
         check_start_ned("--start-ned", s.start_ned_m, load_world_config(cfg.world_config).extent_m)
     if args.stats_out:
         check_out_file("--stats-out", args.stats_out)
-    check_port("--zenoh-port", cfg.zenoh.port or ports.zenoh_port, cfg.zenoh.listen_host)  # last: the machine's state
+    check_port(
+        "--zenoh-port", cfg.zenoh.port or ports.zenoh_port, cfg.zenoh.listen_host
+    )  # last: the machine's state
     for flag, port in (("mavlink.local_offboard_port", cfg.mavlink.local_offboard_port),
                        ("mavlink.local_gcs_port", cfg.mavlink.local_gcs_port)):  # fmt: skip
         if port:

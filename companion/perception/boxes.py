@@ -19,7 +19,9 @@ def box_iou_np(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return np.where(union > 0, inter / np.where(union > 0, union, 1.0), 0.0)
 
 
-def giou_aligned(pred: torch.Tensor, target: torch.Tensor, eps: float = 1e-7) -> tuple[torch.Tensor, torch.Tensor]:
+def giou_aligned(
+    pred: torch.Tensor, target: torch.Tensor, eps: float = 1e-7
+) -> tuple[torch.Tensor, torch.Tensor]:
     """IoU and generalised IoU of matched (N,4) corner boxes -> two (N,) tensors."""
     lt = torch.maximum(pred[:, :2], target[:, :2])
     rb = torch.minimum(pred[:, 2:], target[:, 2:])
@@ -28,7 +30,9 @@ def giou_aligned(pred: torch.Tensor, target: torch.Tensor, eps: float = 1e-7) ->
     area_t = (target[:, 2:] - target[:, :2]).clamp(min=0).prod(dim=1)
     union = area_p + area_t - inter + eps
     iou = inter / union
-    hull = (torch.maximum(pred[:, 2:], target[:, 2:]) - torch.minimum(pred[:, :2], target[:, :2])).prod(dim=1) + eps
+    hull = (torch.maximum(pred[:, 2:], target[:, 2:]) - torch.minimum(pred[:, :2], target[:, :2])).prod(
+        dim=1
+    ) + eps
     return iou, iou - (hull - union) / hull
 
 
@@ -53,7 +57,11 @@ def ground_side_m(box: tuple[float, float, float, float], height_m: float, focal
 
 
 def size_plausible(
-    box: tuple[float, float, float, float], height_m: float | None, focal_px: float, side_m: float, ratio: float
+    box: tuple[float, float, float, float],
+    height_m: float | None,
+    focal_px: float,
+    side_m: float,
+    ratio: float,
 ) -> bool:
     """Whether ``box`` could be a pad of side ``side_m`` seen from ``height_m``: its ground side within a
     factor ``ratio`` of it. True when the gate is off (``side_m`` or ``ratio`` 0) or the height unknown."""

@@ -53,12 +53,18 @@ def weights_sha256(state_dict: dict[str, torch.Tensor]) -> str:
     return h.hexdigest()
 
 
-def save_checkpoint(path: str | Path, model: HelipadNet, cfg: DetectorConfig, meta: dict | None = None) -> str:
+def save_checkpoint(
+    path: str | Path, model: HelipadNet, cfg: DetectorConfig, meta: dict | None = None
+) -> str:
     """Write a self-describing checkpoint; returns the weights' sha256."""
     sd = {k: v.detach().cpu().clone() for k, v in model.state_dict().items()}
     digest = weights_sha256(sd)
-    payload = {"format": CHECKPOINT_FORMAT, "config": cfg.model_dump(mode="json"), "state_dict": sd,
-               "meta": {**(meta or {}), "weights_sha256": digest}}
+    payload = {
+        "format": CHECKPOINT_FORMAT,
+        "config": cfg.model_dump(mode="json"),
+        "state_dict": sd,
+        "meta": {**(meta or {}), "weights_sha256": digest},
+    }
     Path(path).parent.mkdir(parents=True, exist_ok=True)
     torch.save(payload, str(path))
     return digest
@@ -74,7 +80,9 @@ def load_checkpoint(path: str | Path) -> tuple[HelipadNet, DetectorConfig, dict]
     except Exception as exc:  # torch raises several types for a corrupt file
         raise ValueError(f"{p}: not a readable torch checkpoint ({exc})") from None
     if not isinstance(payload, dict) or payload.get("format") != CHECKPOINT_FORMAT:
-        raise ValueError(f"{p}: not a {CHECKPOINT_FORMAT} checkpoint (format={payload.get('format') if isinstance(payload, dict) else None!r})")
+        raise ValueError(
+            f"{p}: not a {CHECKPOINT_FORMAT} checkpoint (format={payload.get('format') if isinstance(payload, dict) else None!r})"
+        )
     cfg = DetectorConfig.model_validate(payload["config"])
     model = HelipadNet(cfg)
     model.load_state_dict(payload["state_dict"])
@@ -109,7 +117,11 @@ class Detector:
     def preprocess(self, image_bgr: np.ndarray) -> torch.Tensor:
         _check_image(image_bgr)
         s = self.cfg.input_size_px
-        img = image_bgr if image_bgr.shape[:2] == (s, s) else cv2.resize(image_bgr, (s, s), interpolation=cv2.INTER_AREA)
+        img = (
+            image_bgr
+            if image_bgr.shape[:2] == (s, s)
+            else cv2.resize(image_bgr, (s, s), interpolation=cv2.INTER_AREA)
+        )
         # RGB planes (CHW) in one contiguous float32 array divided by 255: the values of torch's
         # permute().float().div_(255.0), laid out the way the first convolution reads them
         rgb = cv2.cvtColor(self.low_light(img), cv2.COLOR_BGR2RGB)
@@ -117,7 +129,9 @@ class Detector:
         np.divide(chw, np.float32(255.0), out=chw)
         return torch.from_numpy(chw)[None]
 
-    def raw_candidates(self, image_bgr: np.ndarray, conf_threshold: float | None = None) -> tuple[np.ndarray, np.ndarray]:
+    def raw_candidates(
+        self, image_bgr: np.ndarray, conf_threshold: float | None = None
+    ) -> tuple[np.ndarray, np.ndarray]:
         """Boxes (K,4) in input-image px and scores (K,) after NMS, best first."""
         x = self.preprocess(image_bgr)
         with self._lock, torch.inference_mode():
@@ -125,11 +139,15 @@ class Detector:
         h, w = image_bgr.shape[:2]
         return self._postprocess(raw, conf_threshold, w, h)
 
-    def raw_candidates_batch(self, images_bgr: np.ndarray, conf_threshold: float | None = None) -> list[tuple[np.ndarray, np.ndarray]]:
+    def raw_candidates_batch(
+        self, images_bgr: np.ndarray, conf_threshold: float | None = None
+    ) -> list[tuple[np.ndarray, np.ndarray]]:
         """Like :meth:`raw_candidates` for a (B,S,S,3) uint8 stack already at the input size S (evaluation)."""
         s = self.cfg.input_size_px
         if images_bgr.ndim != 4 or images_bgr.shape[1:] != (s, s, 3) or images_bgr.dtype != np.uint8:
-            raise ValueError(f"raw_candidates_batch: need uint8 (B,{s},{s},3), got {images_bgr.dtype} {images_bgr.shape}")
+            raise ValueError(
+                f"raw_candidates_batch: need uint8 (B,{s},{s},3), got {images_bgr.dtype} {images_bgr.shape}"
+            )
         lifted = np.stack([self.low_light(img) for img in images_bgr])
         x = torch.from_numpy(np.ascontiguousarray(lifted[..., ::-1])).permute(0, 3, 1, 2).float().div_(255.0)
         with self._lock, torch.inference_mode():
@@ -140,7 +158,9 @@ class Detector:
         """(B,3,S,S) in [0,1] RGB -> raw (B,N,5); the ONNX runtime detector replaces only this."""
         return flatten_outputs(self.model(x))
 
-    def _postprocess(self, raw: torch.Tensor, conf_threshold: float | None, w: int, h: int) -> tuple[np.ndarray, np.ndarray]:
+    def _postprocess(
+        self, raw: torch.Tensor, conf_threshold: float | None, w: int, h: int
+    ) -> tuple[np.ndarray, np.ndarray]:
         thr = self.cfg.conf_threshold if conf_threshold is None else conf_threshold
         with torch.inference_mode():
             scores_np = torch.sigmoid(raw[:, 0]).numpy()
@@ -176,17 +196,23 @@ class EnsembleDetector:
     def detect(self, image_bgr: np.ndarray) -> list[Detection]:
         return self.fuse(image_bgr, self.cfg.conf_threshold)
 
-    def raw_candidates(self, image_bgr: np.ndarray, conf_threshold: float | None = None) -> tuple[np.ndarray, np.ndarray]:
+    def raw_candidates(
+        self, image_bgr: np.ndarray, conf_threshold: float | None = None
+    ) -> tuple[np.ndarray, np.ndarray]:
         """Fused boxes (K,4) and mean scores (K,), best first (the evaluation interface of :class:`Detector`)."""
         dets = self.fuse(image_bgr, self.cfg.conf_threshold if conf_threshold is None else conf_threshold)
-        return (np.array([d.box_xyxy_px for d in dets], dtype=np.float64).reshape(-1, 4),
-                np.array([d.confidence for d in dets], dtype=np.float64))
+        return (
+            np.array([d.box_xyxy_px for d in dets], dtype=np.float64).reshape(-1, 4),
+            np.array([d.confidence for d in dets], dtype=np.float64),
+        )
 
     def fuse(self, image_bgr: np.ndarray, conf_threshold: float) -> list[Detection]:
         """Group the members' boxes of one object greedily (best score first, one box per member)."""
         k = len(self.members)
         per_member = [m.raw_candidates(image_bgr, conf_threshold / 2.0) for m in self.members]
-        pooled = [(float(s), i, b) for i, (bs, ss) in enumerate(per_member) for b, s in zip(bs, ss, strict=True)]
+        pooled = [
+            (float(s), i, b) for i, (bs, ss) in enumerate(per_member) for b, s in zip(bs, ss, strict=True)
+        ]
         pooled.sort(key=lambda t: -t[0])
         used = [False] * len(pooled)
         out: list[Detection] = []
@@ -228,8 +254,17 @@ def low_light_lift(img_bgr: np.ndarray, below: float, target: float) -> np.ndarr
 
 
 def _check_image(image_bgr: np.ndarray) -> None:
-    if not isinstance(image_bgr, np.ndarray) or image_bgr.dtype != np.uint8 or image_bgr.ndim != 3 or image_bgr.shape[2] != 3:
-        desc = f"{image_bgr.dtype} {image_bgr.shape}" if isinstance(image_bgr, np.ndarray) else type(image_bgr).__name__
+    if (
+        not isinstance(image_bgr, np.ndarray)
+        or image_bgr.dtype != np.uint8
+        or image_bgr.ndim != 3
+        or image_bgr.shape[2] != 3
+    ):
+        desc = (
+            f"{image_bgr.dtype} {image_bgr.shape}"
+            if isinstance(image_bgr, np.ndarray)
+            else type(image_bgr).__name__
+        )
         raise ValueError(f"detect: image must be a uint8 HxWx3 BGR array, got {desc}")
     if min(image_bgr.shape[:2]) < 8:
         raise ValueError(f"detect: image too small ({image_bgr.shape[1]}x{image_bgr.shape[0]} px)")

@@ -55,7 +55,9 @@ class HelipadNet(nn.Module):
         self.stage4 = nn.Sequential(ConvBnAct(w[3], w[4], 3, 2), Bottleneck(w[4]))  # stride 32
         self.lateral = nn.ModuleList([ConvBnAct(c, n, 1) for c in (w[2], w[3], w[4])])
         self.smooth = nn.ModuleList([ConvBnAct(n, n, 3) for _ in range(2)])
-        self.heads = nn.ModuleList([nn.Sequential(ConvBnAct(n, n, 3), nn.Conv2d(n, 5, 1)) for _ in STRIDES_PX])
+        self.heads = nn.ModuleList(
+            [nn.Sequential(ConvBnAct(n, n, 3), nn.Conv2d(n, 5, 1)) for _ in STRIDES_PX]
+        )
         for head in self.heads:
             nn.init.constant_(head[-1].bias, 0.0)
             with torch.no_grad():
@@ -76,7 +78,9 @@ def cell_centres(size_px: int) -> tuple[torch.Tensor, torch.Tensor]:
     centres, strides = [], []
     for s in STRIDES_PX:
         g = size_px // s
-        ys, xs = torch.meshgrid(torch.arange(g, dtype=torch.float32), torch.arange(g, dtype=torch.float32), indexing="ij")
+        ys, xs = torch.meshgrid(
+            torch.arange(g, dtype=torch.float32), torch.arange(g, dtype=torch.float32), indexing="ij"
+        )
         centres.append(torch.stack([(xs.reshape(-1) + 0.5) * s, (ys.reshape(-1) + 0.5) * s], dim=1))
         strides.append(torch.full((g * g,), float(s)))
     return torch.cat(centres), torch.cat(strides)

@@ -39,11 +39,20 @@ def export_onnx(checkpoint: str | Path, out: str | Path) -> Path:
     model, cfg, meta = load_checkpoint(checkpoint)
     s = cfg.input_size_px
     out = Path(out)
-    with warnings.catch_warnings():  # the dynamo exporter needs onnxscript (not a dependency): keep the legacy one
+    with (
+        warnings.catch_warnings()
+    ):  # the dynamo exporter needs onnxscript (not a dependency): keep the legacy one
         warnings.simplefilter("ignore", DeprecationWarning)
-        torch.onnx.export(_Flat(model).eval(), (torch.zeros(1, 3, s, s),), str(out), input_names=["images"],
-                          output_names=["raw"], dynamic_axes={"images": {0: "batch"}, "raw": {0: "batch"}},
-                          opset_version=OPSET, dynamo=False)
+        torch.onnx.export(
+            _Flat(model).eval(),
+            (torch.zeros(1, 3, s, s),),
+            str(out),
+            input_names=["images"],
+            output_names=["raw"],
+            dynamic_axes={"images": {0: "batch"}, "raw": {0: "batch"}},
+            opset_version=OPSET,
+            dynamo=False,
+        )
     proto = onnx.load(str(out))
     entry = proto.metadata_props.add()
     entry.key, entry.value = "detector_config", json.dumps(cfg.model_dump(mode="json"))
@@ -72,7 +81,11 @@ def cached_onnx(checkpoint: str | Path, cache_dir: str | Path | None = None) -> 
     if not src.is_file():
         raise FileNotFoundError(f"checkpoint not found: {src}")
     digest = hashlib.sha256(src.read_bytes()).hexdigest()
-    root = Path(cache_dir) if cache_dir else Path(os.environ.get("VTOL_CACHE_DIR", Path.home() / ".cache" / "vtol-landing"))
+    root = (
+        Path(cache_dir)
+        if cache_dir
+        else Path(os.environ.get("VTOL_CACHE_DIR", Path.home() / ".cache" / "vtol-landing"))
+    )
     out = root / "onnx" / f"{digest}.onnx"
     if not out.is_file():
         out.parent.mkdir(parents=True, exist_ok=True)

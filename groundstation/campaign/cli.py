@@ -41,7 +41,11 @@ def build_parser(prog: str = "python -m groundstation campaign") -> argparse.Arg
     ap.add_argument("--condition")
     ap.add_argument("--seed", type=int)
     ap.add_argument("--model", help="detector checkpoint for the companion")
-    ap.add_argument("--workers", type=workers_arg, help="parallel SITL+companion pairs, or 'auto' (default: one per CPU core)")
+    ap.add_argument(
+        "--workers",
+        type=workers_arg,
+        help="parallel SITL+companion pairs, or 'auto' (default: one per CPU core)",
+    )
     ap.add_argument("--clock", choices=["realtime", "lockstep"])
     ap.add_argument("--out", dest="out_dir", help="folder for logs, truth CSVs, .tlogs, plots")
     ap.add_argument("--report", help="report JSON (default OUT/report.json)")
@@ -49,7 +53,8 @@ def build_parser(prog: str = "python -m groundstation campaign") -> argparse.Arg
     ap.add_argument("--record", action="store_true", default=None,
                     help="write each trial as a Foxglove MCAP: trials/trial_NNN/recording.mcap")  # fmt: skip
     ap.add_argument(
-        "--resume", action="store_true",
+        "--resume",
+        action="store_true",
         help="continue the campaign whose report is at --report/--out: keep its finished trials, fly the rest "
         "(refused if it was flown with settings that change results)",
     )
@@ -58,7 +63,10 @@ def build_parser(prog: str = "python -m groundstation campaign") -> argparse.Arg
     ap.add_argument("--address", default=None, metavar="HOST:PORT",
                     help="Ray cluster to join (default: a private local Ray)")  # fmt: skip
     ap.add_argument(
-        "--set", action="append", default=[], metavar="KEY=VALUE",
+        "--set",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
         help="override any config field, dotted, YAML value (e.g. trial.timeout_sim_s=60)",
     )
     ap.add_argument("-v", "--verbose", action="store_true")
@@ -82,7 +90,10 @@ def overrides_from_args(args: argparse.Namespace) -> dict[str, Any]:
 
 
 def run(
-    cfg: CampaignConfig, report_path: Path, resume: bool = False, executor: str = "local",
+    cfg: CampaignConfig,
+    report_path: Path,
+    resume: bool = False,
+    executor: str = "local",
     address: str | None = None,
 ) -> int:
     from groundstation.campaign.runner import run_campaign
@@ -112,7 +123,9 @@ def exit_status(report: dict[str, Any]) -> int:
 def main(argv: list[str] | None = None) -> int:
     name_os_thread("gs-main")
     args = build_parser().parse_args(argv)
-    logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING, format="%(levelname)s %(name)s: %(message)s")
+    logging.basicConfig(
+        level=logging.INFO if args.verbose else logging.WARNING, format="%(levelname)s %(name)s: %(message)s"
+    )
     from groundstation.validate import CAMPAIGN_FLAGS, campaign_set_keys, check_campaign
 
     campaign_set_keys(args.set)  # unknown keys: the nearest valid ones (msgs.cli.guard prints, exits 2)
@@ -128,5 +141,7 @@ def main(argv: list[str] | None = None) -> int:
         try:
             load_resumable(report_path, cfg)
         except ResumeError as exc:
-            raise UsageError("--resume", str(report_path), "a report flown with these settings", str(exc)) from None
+            raise UsageError(
+                "--resume", str(report_path), "a report flown with these settings", str(exc)
+            ) from None
     return run(cfg, report_path, resume=args.resume, executor=args.executor, address=args.address)

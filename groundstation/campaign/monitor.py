@@ -82,9 +82,7 @@ class TrialMonitor:
             self.reason = f"tilt {tilt:.0f} deg exceeds {self.scoring.crash_tilt_deg:.0f} deg"
             return Outcome.CRASHED
         if self.touchdown_speed_m_s is not None and self.touchdown_speed_m_s > self.scoring.crash_speed_m_s:
-            self.reason = (
-                f"touchdown at {self.touchdown_speed_m_s:.2f} m/s exceeds {self.scoring.crash_speed_m_s:.2f} m/s"
-            )
+            self.reason = f"touchdown at {self.touchdown_speed_m_s:.2f} m/s exceeds {self.scoring.crash_speed_m_s:.2f} m/s"
             return Outcome.CRASHED
         if s.landed and not s.armed:
             return Outcome.LANDED

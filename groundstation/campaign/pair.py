@@ -83,7 +83,9 @@ class Pair:
                 assert self.companion is not None
                 self.companion.wait_ready(self.companion_ready, self.cfg.trial.ready_timeout_s)
             self.startups.append({"worker": self.worker, "wall_s": time.monotonic() - wall0})
-        except OSError as exc:  # a socket of ours that could not bind: a start failure, retried with new ports
+        except (
+            OSError
+        ) as exc:  # a socket of ours that could not bind: a start failure, retried with new ports
             self.stop()
             raise ChildError(f"worker {self.worker}: {type(exc).__name__}: {exc}") from exc
         except BaseException:
@@ -101,13 +103,34 @@ class Pair:
         gcs_port = self.gcs.port
         n, e, d = pc.staging_ned_m
         argv = [
-            sys.executable, "-m", "sitl", "--instance", str(self.instance), "--clock", cfg.clock.value,
-            "--offboard-port", str(self.offboard_port), "--gcs-port", str(gcs_port),
-            "--zenoh-port", str(self.zenoh_port), "--condition", cfg.condition, "--seed", str(cfg.seed),
-            "--start-ned", repr(n), repr(e), repr(d), "--yaw-deg", repr(cfg.start.yaw_deg),
+            sys.executable,
+            "-m",
+            "sitl",
+            "--instance",
+            str(self.instance),
+            "--clock",
+            cfg.clock.value,
+            "--offboard-port",
+            str(self.offboard_port),
+            "--gcs-port",
+            str(gcs_port),
+            "--zenoh-port",
+            str(self.zenoh_port),
+            "--condition",
+            cfg.condition,
+            "--seed",
+            str(cfg.seed),
+            "--start-ned",
+            repr(n),
+            repr(e),
+            repr(d),
+            "--yaw-deg",
+            repr(cfg.start.yaw_deg),
         ]
         sitl_cfg = derived_config(
-            pc.sitl_config, REPO_ROOT / "configs" / "sitl.yaml", self._sitl_overrides(),
+            pc.sitl_config,
+            REPO_ROOT / "configs" / "sitl.yaml",
+            self._sitl_overrides(),
             self.out_dir / "configs" / f"worker{self.worker}_sitl.yaml",
         )
         if sitl_cfg:
@@ -122,7 +145,9 @@ class Pair:
         """Until the SITL prints READY, then open the ground station's Zenoh link to it."""
         assert self.sitl is not None
         self.sitl.wait_ready(SITL_READY_LINE, self.cfg.trial.ready_timeout_s)
-        self.link = VehicleLink(self.keys, f"tcp/127.0.0.1:{self.zenoh_port}", self.cfg.trial.control_timeout_s)
+        self.link = VehicleLink(
+            self.keys, f"tcp/127.0.0.1:{self.zenoh_port}", self.cfg.trial.control_timeout_s
+        )
 
     def stop_companion(self) -> None:
         """Between trials: the companion gets ``companion_stop_grace_s`` to exit, then SIGKILL."""
@@ -144,13 +169,24 @@ class Pair:
             self.link.clear_status()  # the old companion's last status must not count as ready
         self.companion_starts += 1
         argv = [
-            sys.executable, "-m", "companion", "--instance", str(self.instance),
-            "--mavlink", f"udpin://127.0.0.1:{self.offboard_port}",
-            "--zenoh-connect", f"tcp/127.0.0.1:{self.zenoh_port}", "--model", self.model,
-            "--stats-json", str(self._log_path("companion_stats").with_suffix(".json")),
+            sys.executable,
+            "-m",
+            "companion",
+            "--instance",
+            str(self.instance),
+            "--mavlink",
+            f"udpin://127.0.0.1:{self.offboard_port}",
+            "--zenoh-connect",
+            f"tcp/127.0.0.1:{self.zenoh_port}",
+            "--model",
+            self.model,
+            "--stats-json",
+            str(self._log_path("companion_stats").with_suffix(".json")),
         ]
         comp_cfg = derived_config(
-            pc.companion_config, REPO_ROOT / "configs" / "companion.yaml", self._lockstep(pc.lockstep_companion_overrides),
+            pc.companion_config,
+            REPO_ROOT / "configs" / "companion.yaml",
+            self._lockstep(pc.lockstep_companion_overrides),
             self.out_dir / "configs" / f"worker{self.worker}_companion.yaml",
         )
         if comp_cfg:
@@ -169,7 +205,9 @@ class Pair:
                 "camera_config"
             )
             over["camera_config"] = derived_config(
-                base_cam, REPO_ROOT / "configs" / "camera.yaml", cam_over,
+                base_cam,
+                REPO_ROOT / "configs" / "camera.yaml",
+                cam_over,
                 self.out_dir / "configs" / f"worker{self.worker}_camera.yaml",
             )
         return over

@@ -28,8 +28,12 @@ class CampaignProgress:
     def __enter__(self) -> CampaignProgress:
         if self.live:
             self._progress = Progress(
-                TextColumn("[bold]{task.description}"), BarColumn(), MofNCompleteColumn(),
-                TextColumn("{task.fields[rate]}"), TimeElapsedColumn(), console=Console(stderr=True),
+                TextColumn("[bold]{task.description}"),
+                BarColumn(),
+                MofNCompleteColumn(),
+                TextColumn("{task.fields[rate]}"),
+                TimeElapsedColumn(),
+                console=Console(stderr=True),
             )
             self._progress.start()
             self._task = self._progress.add_task(
@@ -62,14 +66,30 @@ def _fmt(v: float | None, unit: str = "", digits: int = 2) -> str:
 
 def summary_table(report: dict[str, Any]) -> Table:
     t = Table(title=f"campaign {report['condition']}, seed {report['seed']}, {report['clock']}")
-    for col in ("trial", "start N,E,D m", "outcome", "ok", "err xy m", "err z m", "touch m/s", "sim s", "reason"):
+    for col in (
+        "trial",
+        "start N,E,D m",
+        "outcome",
+        "ok",
+        "err xy m",
+        "err z m",
+        "touch m/s",
+        "sim s",
+        "reason",
+    ):
         t.add_column(col)
     for r in report["trials"]:
         n, e, d = r["start_ned_m"]
         t.add_row(
-            str(r["index"]), f"{n:.1f},{e:.1f},{d:.1f}", r["outcome"], "yes" if r["success"] else "no",
-            _fmt(r["final_error_xy_m"]), _fmt(r["final_error_z_m"]), _fmt(r["touchdown_speed_m_s"]),
-            _fmt(r["duration_s"], digits=1), (r["reason"] or "")[:60],
+            str(r["index"]),
+            f"{n:.1f},{e:.1f},{d:.1f}",
+            r["outcome"],
+            "yes" if r["success"] else "no",
+            _fmt(r["final_error_xy_m"]),
+            _fmt(r["final_error_z_m"]),
+            _fmt(r["touchdown_speed_m_s"]),
+            _fmt(r["duration_s"], digits=1),
+            (r["reason"] or "")[:60],
         )
     return t
 

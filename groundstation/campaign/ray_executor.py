@@ -43,7 +43,12 @@ class _PairActor:
 
         res = self.tw.run(start)
         node = ray.get_runtime_context().get_node_id()
-        return res, self.tw.start_failures, [{**s, "ray_node": node} for s in self.tw.startups], self.tw.trial_retries
+        return (
+            res,
+            self.tw.start_failures,
+            [{**s, "ray_node": node} for s in self.tw.startups],
+            self.tw.trial_retries,
+        )
 
     def probe(self) -> dict[str, Any]:
         return self.tw.probe()
@@ -97,7 +102,10 @@ def ray_worker_count(cfg: CampaignConfig, n_trials: int) -> int:
 
 
 def fly_ray(
-    st: Any, starts: list[TrialStart], model: str, on_result: Callable[[TrialResult, Any], None] | None,
+    st: Any,
+    starts: list[TrialStart],
+    model: str,
+    on_result: Callable[[TrialResult, Any], None] | None,
     address: str | None,
 ) -> bool:
     """Fly ``starts`` on Ray actors, merging results into the campaign state ``st``; True if interrupted."""
@@ -116,7 +124,9 @@ def fly_ray(
                 pending[h.actor.run.remote(todo.pop(0))] = h
         probe_ref = None
         while pending or probe_ref is not None:
-            ready, _ = ray.wait([*pending, *([probe_ref] if probe_ref is not None else [])], num_returns=1, timeout=0.5)
+            ready, _ = ray.wait(
+                [*pending, *([probe_ref] if probe_ref is not None else [])], num_returns=1, timeout=0.5
+            )
             for ref in ready:
                 if ref == probe_ref:
                     st.probe, probe_ref = ray.get(ref), None

@@ -66,9 +66,16 @@ class CampaignState:
 
     def report(self, complete: bool, plots: dict[str, str] | None = None) -> dict[str, Any]:
         return build_report(
-            self.cfg, list(self.results.values()), self.wall_before_s + time.monotonic() - self.wall0, complete,
-            self.model_sha256, self.probe, plots, sum(w.start_failures for w in self.workers),
-            [s for w in self.workers for s in w.startups], sum(w.trial_retries for w in self.workers),
+            self.cfg,
+            list(self.results.values()),
+            self.wall_before_s + time.monotonic() - self.wall0,
+            complete,
+            self.model_sha256,
+            self.probe,
+            plots,
+            sum(w.start_failures for w in self.workers),
+            [s for w in self.workers for s in w.startups],
+            sum(w.trial_retries for w in self.workers),
             self.provenance,
         )
 
@@ -117,7 +124,9 @@ def _pin_model(model: Path, out_dir: Path) -> str:
 
 
 def _collect(
-    st: CampaignState, done: queue.Queue[TrialResult | None], n_workers: int,
+    st: CampaignState,
+    done: queue.Queue[TrialResult | None],
+    n_workers: int,
     on_result: Callable[[TrialResult, CampaignState], None] | None,
 ) -> None:
     """Merge results as they come (by trial index) and rewrite the report after each."""
@@ -136,7 +145,9 @@ def _collect(
             on_result(res, st)
 
 
-def _stop_all(st: CampaignState, threads: list[threading.Thread], done: queue.Queue[TrialResult | None]) -> None:
+def _stop_all(
+    st: CampaignState, threads: list[threading.Thread], done: queue.Queue[TrialResult | None]
+) -> None:
     """Ctrl-C/SIGTERM: kill every child at once, let the workers finish, keep what had finished."""
     log.warning("interrupted: stopping every child and writing the partial report")
     st.stop.set()
@@ -162,8 +173,12 @@ def schedule(starts: list[TrialStart], done: set[int], order: str = "highest_fir
 
 
 def run_campaign(
-    cfg: CampaignConfig, report_path: Path, on_result: Callable[[TrialResult, CampaignState], None] | None = None,
-    resume: bool = False, executor: str = "local", address: str | None = None,
+    cfg: CampaignConfig,
+    report_path: Path,
+    on_result: Callable[[TrialResult, CampaignState], None] | None = None,
+    resume: bool = False,
+    executor: str = "local",
+    address: str | None = None,
 ) -> dict[str, Any]:
     """Run the whole campaign; returns the final report (also written to ``report_path``).
 
@@ -192,7 +207,10 @@ def run_campaign(
     }:
         log.warning("%s: resumed with other code (%s) than its last run (%s); report.json lists both",
                     report_path, version, versions[-1])  # fmt: skip
-    st.provenance = {"flight_configs_sha256": flight_configs_sha256(cfg), "code_versions": [*versions, version]}
+    st.provenance = {
+        "flight_configs_sha256": flight_configs_sha256(cfg),
+        "code_versions": [*versions, version],
+    }
     write_report(report_path, st.report(complete=False))
     starts = schedule(trial_starts(cfg.seed, cfg.trials, cfg.start), set(st.results), cfg.order)
     old_term = signal.signal(signal.SIGTERM, _raise_interrupt) if _is_main_thread() else None
@@ -216,7 +234,9 @@ def run_campaign(
 
 
 def _fly_local(
-    st: CampaignState, starts: list[TrialStart], model: str,
+    st: CampaignState,
+    starts: list[TrialStart],
+    model: str,
     on_result: Callable[[TrialResult, CampaignState], None] | None,
 ) -> bool:
     """The local executor: a thread per worker, each with its own pair; True if interrupted."""
@@ -227,7 +247,9 @@ def _fly_local(
     n_pairs = min(st.cfg.worker_count(), max(len(starts), 1))
     st.workers = [TrialWorker(st.cfg, w, st.out_dir, model, st.stop) for w in range(n_pairs)]
     threads = [
-        threading.Thread(target=_worker, args=(st, tw, todo, done), name=f"worker{tw.pair.worker}", daemon=True)
+        threading.Thread(
+            target=_worker, args=(st, tw, todo, done), name=f"worker{tw.pair.worker}", daemon=True
+        )
         for tw in st.workers
     ]
     try:

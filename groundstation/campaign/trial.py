@@ -64,7 +64,10 @@ def _camera(pair: Pair, enabled: bool) -> None:
 
 def _reset(pair: Pair, start: TrialStart, condition: str) -> float | None:
     req = SimControlRequest(
-        op=SimOp.RESET, start_ned_m=start.start_ned_m, yaw_deg=start.yaw_deg, condition=condition,
+        op=SimOp.RESET,
+        start_ned_m=start.start_ned_m,
+        yaw_deg=start.yaw_deg,
+        condition=condition,
         seed=start.sim_seed,
     )
     t_s = _control(pair, req).get("t_s")
@@ -163,7 +166,9 @@ def prepare(pair: Pair, start: TrialStart, condition: str, cfg: CampaignConfig) 
     if not _command_land(pair, cfg):
         if cfg.processes.restart_companion_each_trial:
             raise LinkError("the companion refused 'land'")
-        log.warning("trial %d: the companion would not restart its landing; starting a fresh one", start.index)
+        log.warning(
+            "trial %d: the companion would not restart its landing; starting a fresh one", start.index
+        )
         fresh_companion(pair, start, condition, cfg)
         reset_t = _paused_reset(pair, start, condition, cfg)
         if not _command_land(pair, cfg):
@@ -179,7 +184,11 @@ def _near_start(s: SimTruth, start: TrialStart) -> bool:
 
 
 def watch(
-    pair: Pair, start: TrialStart, reset_t: float | None, mon: TrialMonitor, cfg: CampaignConfig,
+    pair: Pair,
+    start: TrialStart,
+    reset_t: float | None,
+    mon: TrialMonitor,
+    cfg: CampaignConfig,
     stop: threading.Event,
 ) -> Outcome:
     """Feed truth to the monitor until the trial ends; a dead, silent or crawling child ends it too.
@@ -218,9 +227,7 @@ def watch(
                 mon.reason = f"no truth sample at the start within {tc.hung_wall_s:.0f} s of wall time"
                 return Outcome.HUNG
             if mon.last.t_s - check_sim < tc.min_sim_rate * tc.hung_wall_s:
-                mon.reason = (
-                    f"sim time (nearly) stopped: {mon.last.t_s - check_sim:.2f} s sim in {tc.hung_wall_s:.0f} s wall"
-                )
+                mon.reason = f"sim time (nearly) stopped: {mon.last.t_s - check_sim:.2f} s sim in {tc.hung_wall_s:.0f} s wall"
                 return Outcome.HUNG
             check_wall, check_sim = now, mon.last.t_s
 
@@ -263,12 +270,23 @@ def _start_recording(pair: Pair, paths: TrialPaths, cfg: CampaignConfig):
 
 
 def _result(
-    start: TrialStart, outcome: Outcome, mon: TrialMonitor, cfg: CampaignConfig, paths: TrialPaths,
-    worker: int, wall_s: float, rel_to: Path,
+    start: TrialStart,
+    outcome: Outcome,
+    mon: TrialMonitor,
+    cfg: CampaignConfig,
+    paths: TrialPaths,
+    worker: int,
+    wall_s: float,
+    rel_to: Path,
 ) -> TrialResult:
     last = mon.last
     err = final_error(last.pos_ned_m, last.pad_ned_m, cfg.scoring) if last is not None else None
-    ok = err is not None and outcome not in RESTART_OUTCOMES and outcome != Outcome.CRASHED and is_success(err, cfg.scoring)
+    ok = (
+        err is not None
+        and outcome not in RESTART_OUTCOMES
+        and outcome != Outcome.CRASHED
+        and is_success(err, cfg.scoring)
+    )
     rel_pos = None
     if last is not None:
         rel_pos = tuple(float(last.pos_ned_m[i] - last.pad_ned_m[i]) for i in range(3))
@@ -276,12 +294,23 @@ def _result(
     if reason is None and outcome == Outcome.LANDED and not ok and err is not None:
         reason = f"landed {err.xy_m:.2f} m from the pad centre, {err.z_m:+.2f} m above it"
     return TrialResult(
-        index=start.index, sim_seed=start.sim_seed, start_ned_m=start.start_ned_m, yaw_deg=start.yaw_deg,
-        outcome=outcome.value, success=ok, reason=reason, final_pos_ned_m=rel_pos,  # type: ignore[arg-type]
-        final_error_xy_m=None if err is None else err.xy_m, final_error_z_m=None if err is None else err.z_m,
-        touchdown_speed_m_s=mon.touchdown_speed_m_s, max_tilt_deg=mon.max_tilt_deg if last else None,
-        duration_s=mon.duration_s, wall_time_s=wall_s, worker=worker,
-        truth_csv=str(paths.truth_csv.relative_to(rel_to)), tlog=str(paths.tlog.relative_to(rel_to)),
+        index=start.index,
+        sim_seed=start.sim_seed,
+        start_ned_m=start.start_ned_m,
+        yaw_deg=start.yaw_deg,
+        outcome=outcome.value,
+        success=ok,
+        reason=reason,
+        final_pos_ned_m=rel_pos,  # type: ignore[arg-type]
+        final_error_xy_m=None if err is None else err.xy_m,
+        final_error_z_m=None if err is None else err.z_m,
+        touchdown_speed_m_s=mon.touchdown_speed_m_s,
+        max_tilt_deg=mon.max_tilt_deg if last else None,
+        duration_s=mon.duration_s,
+        wall_time_s=wall_s,
+        worker=worker,
+        truth_csv=str(paths.truth_csv.relative_to(rel_to)),
+        tlog=str(paths.tlog.relative_to(rel_to)),
     )
 
 

@@ -102,10 +102,23 @@ class TrialWorker:
 
 def _failed_start(start: TrialStart, worker: int, reason: str, wall_s: float) -> TrialResult:
     return TrialResult(
-        index=start.index, sim_seed=start.sim_seed, start_ned_m=start.start_ned_m, yaw_deg=start.yaw_deg,
-        outcome=Outcome.CHILD_EXITED.value, success=False, reason=reason, final_pos_ned_m=None,
-        final_error_xy_m=None, final_error_z_m=None, touchdown_speed_m_s=None, max_tilt_deg=None,
-        duration_s=0.0, wall_time_s=wall_s, worker=worker, truth_csv=None, tlog=None,
+        index=start.index,
+        sim_seed=start.sim_seed,
+        start_ned_m=start.start_ned_m,
+        yaw_deg=start.yaw_deg,
+        outcome=Outcome.CHILD_EXITED.value,
+        success=False,
+        reason=reason,
+        final_pos_ned_m=None,
+        final_error_xy_m=None,
+        final_error_z_m=None,
+        touchdown_speed_m_s=None,
+        max_tilt_deg=None,
+        duration_s=0.0,
+        wall_time_s=wall_s,
+        worker=worker,
+        truth_csv=None,
+        tlog=None,
     )
 
 
@@ -130,8 +143,14 @@ def _recover(pair: Pair, cfg: CampaignConfig, res: TrialResult) -> bool:
     """
     sitl_alive = pair.sitl is not None and pair.sitl.alive()
     companion_only = res.outcome == Outcome.CHILD_EXITED.value and sitl_alive
-    log.warning("trial %d failed (%s): %s; restarting %s of worker %d", res.index, res.outcome, res.reason,
-                "the companion" if companion_only else "the pair", pair.worker)
+    log.warning(
+        "trial %d failed (%s): %s; restarting %s of worker %d",
+        res.index,
+        res.outcome,
+        res.reason,
+        "the companion" if companion_only else "the pair",
+        pair.worker,
+    )
     if companion_only:
         pair.stop_companion()
         if not cfg.processes.restart_companion_each_trial:
@@ -144,5 +163,3 @@ def _recover(pair: Pair, cfg: CampaignConfig, res: TrialResult) -> bool:
         return False
     pair.stop()
     return True
-
-

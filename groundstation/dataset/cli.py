@@ -18,8 +18,12 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--seed", type=int, default=0, help="generator and split seed")
     s.add_argument("--out", required=True, help="output dataset folder")
     s.add_argument("--val-fraction", type=float, default=0.2, help="share of tiles in the val split")
-    s.add_argument("--view", default=View.SATELLITE.value, choices=[v.value for v in View],
-                   help="satellite: HelipadCat's zoom; approach: a 90-degree camera's GSD at 15-130 m")
+    s.add_argument(
+        "--view",
+        default=View.SATELLITE.value,
+        choices=[v.value for v in View],
+        help="satellite: HelipadCat's zoom; approach: a 90-degree camera's GSD at 15-130 m",
+    )
     s.add_argument("--no-progress", action="store_true")
     h = sub.add_parser("helipadcat", help="import the HelipadCat CSV and its images")
     h.add_argument("--csv", required=True, help="HelipadCat CSV file")
@@ -36,8 +40,9 @@ def main(argv: list[str]) -> int:
     args = build_parser().parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(levelname)s %(name)s: %(message)s")
     if args.kind == "synth":
-        summary = generate_dataset(args.out, args.n, args.seed, args.val_fraction, progress=not args.no_progress,
-                                   view=args.view)
+        summary = generate_dataset(
+            args.out, args.n, args.seed, args.val_fraction, progress=not args.no_progress, view=args.view
+        )
     else:
         summary = import_helipadcat(args.csv, args.images, args.out, args.seed, args.val_fraction)
     text = json.dumps(summary, indent=1)

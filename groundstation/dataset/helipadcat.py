@@ -60,8 +60,15 @@ def read_csv(csv_path: str | Path) -> tuple[dict[int, HelipadImage], list[dict]]
             try:
                 number = int(float(row["Helipad_number"]))
                 box = tuple(float(row[k]) for k in ("minX", "minY", "maxX", "maxY"))
-                img = images.setdefault(number, HelipadImage(number, row["category"].strip() or "unknown",
-                                                             int(float(row["zoom"])), _parse_bool(row["groundtruth"])))
+                img = images.setdefault(
+                    number,
+                    HelipadImage(
+                        number,
+                        row["category"].strip() or "unknown",
+                        int(float(row["zoom"])),
+                        _parse_bool(row["groundtruth"]),
+                    ),
+                )
             except (TypeError, ValueError) as exc:
                 bad.append({"row": row_no, "reason": f"unparseable field: {exc}"})
                 continue
@@ -86,8 +93,9 @@ def _find_images(image_dir: Path) -> dict[int, Path]:
     return found
 
 
-def import_helipadcat(csv_path: str | Path, image_dir: str | Path, out: str | Path, seed: int = 0,
-                      val_fraction: float = 0.2) -> dict:
+def import_helipadcat(
+    csv_path: str | Path, image_dir: str | Path, out: str | Path, seed: int = 0, val_fraction: float = 0.2
+) -> dict:
     """Write the YOLO dataset; returns a report with counts, categories and every unusable row."""
     images, bad = read_csv(csv_path)
     files = _find_images(Path(image_dir))
@@ -106,7 +114,11 @@ def import_helipadcat(csv_path: str | Path, image_dir: str | Path, out: str | Pa
             continue
         h, w = im.shape[:2]
         boxes = np.array(rec.boxes, dtype=np.float64).reshape(-1, 4)
-        over = (boxes[:, :2] < -EDGE_TOLERANCE_PX).any(1) | (boxes[:, 2] > w + EDGE_TOLERANCE_PX) | (boxes[:, 3] > h + EDGE_TOLERANCE_PX)
+        over = (
+            (boxes[:, :2] < -EDGE_TOLERANCE_PX).any(1)
+            | (boxes[:, 2] > w + EDGE_TOLERANCE_PX)
+            | (boxes[:, 3] > h + EDGE_TOLERANCE_PX)
+        )
         for b in boxes[over]:
             bad.append({"helipad": number, "reason": f"box {tuple(b)} outside the {w}x{h} image"})
         boxes = boxes[~over]
@@ -120,14 +132,28 @@ def import_helipadcat(csv_path: str | Path, image_dir: str | Path, out: str | Pa
         split, name = split_of[i], f"Helipad_{rec.number:05d}"
         shutil.copyfile(src, root / "images" / split / f"{name}{src.suffix.lower()}")
         (root / "labels" / split / f"{name}.txt").write_text(yolo.format_label(boxes, w, h))
-        meta_images[name] = {"split": split, "category": rec.category, "zoom": rec.zoom,
-                             "groundtruth": rec.groundtruth, "n_boxes": len(boxes)}
+        meta_images[name] = {
+            "split": split,
+            "category": rec.category,
+            "zoom": rec.zoom,
+            "groundtruth": rec.groundtruth,
+            "n_boxes": len(boxes),
+        }
     yolo.write_data_yaml(root)
     n_pos = sum(1 for v in meta_images.values() if v["n_boxes"])
-    report = {"source": "helipadcat", "csv": str(csv_path), "seed": seed, "n_images": len(usable),
-              "n_train": len(train_idx), "n_val": len(val_idx), "n_positive": n_pos, "n_negative": len(usable) - n_pos,
-              "n_boxes": int(sum(v["n_boxes"] for v in meta_images.values())),
-              "categories": sorted({v["category"] for v in meta_images.values()}), "unusable": bad}
+    report = {
+        "source": "helipadcat",
+        "csv": str(csv_path),
+        "seed": seed,
+        "n_images": len(usable),
+        "n_train": len(train_idx),
+        "n_val": len(val_idx),
+        "n_positive": n_pos,
+        "n_negative": len(usable) - n_pos,
+        "n_boxes": int(sum(v["n_boxes"] for v in meta_images.values())),
+        "categories": sorted({v["category"] for v in meta_images.values()}),
+        "unusable": bad,
+    }
     yolo.write_meta(root, {**report, "images": meta_images})
     if bad:
         log.warning("helipadcat: %d unusable rows/images (listed in the report)", len(bad))

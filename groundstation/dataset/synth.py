@@ -22,6 +22,7 @@ from groundstation.dataset.synth_scene import TILE_PX, draw_background, draw_bac
 
 log = logging.getLogger(__name__)
 
+
 class View(StrEnum):
     """How the tiles look down: HelipadCat's satellite zoom, or a 90-degree camera 15-130 m up."""
 
@@ -45,7 +46,9 @@ def approach_zoom(rng: np.random.Generator) -> float:
     return 2.0 * height_m / TILE_PX / NATIVE_GSD_M
 
 
-def generate_tile(seed: int, index: int, view: View | str = View.SATELLITE) -> tuple[np.ndarray, np.ndarray, list[str]]:
+def generate_tile(
+    seed: int, index: int, view: View | str = View.SATELLITE
+) -> tuple[np.ndarray, np.ndarray, list[str]]:
     """Tile image (640,640,3) BGR, boxes (N,4) px corners, category names; N = 0 for a negative.
 
     ``view="approach"``: the same scene drawn at the ground sample distance a 90-degree camera has at a
@@ -65,14 +68,24 @@ def generate_tile(seed: int, index: int, view: View | str = View.SATELLITE) -> t
         half = size * 0.75
         for _attempt in range(10):
             centre = rng.uniform(half, TILE_PX - half, 2)
-            if all(abs(centre[0] - (b[0] + b[2]) / 2) > half + (b[2] - b[0]) / 2
-                   or abs(centre[1] - (b[1] + b[3]) / 2) > half + (b[3] - b[1]) / 2 for b in boxes):
+            if all(
+                abs(centre[0] - (b[0] + b[2]) / 2) > half + (b[2] - b[0]) / 2
+                or abs(centre[1] - (b[1] + b[3]) / 2) > half + (b[3] - b[1]) / 2
+                for b in boxes
+            ):
                 break
         else:
             continue
         cat = CATEGORIES[int(rng.integers(len(CATEGORIES)))]
-        box = composite_pad(img, cat, size, (float(centre[0]), float(centre[1])), float(rng.uniform(0, 360)), rng,
-                            variety=view == View.APPROACH)
+        box = composite_pad(
+            img,
+            cat,
+            size,
+            (float(centre[0]), float(centre[1])),
+            float(rng.uniform(0, 360)),
+            rng,
+            variety=view == View.APPROACH,
+        )
         if box is not None:
             boxes.append(box)
             cats.append(cat.value)
@@ -83,8 +96,15 @@ def generate_tile(seed: int, index: int, view: View | str = View.SATELLITE) -> t
     return finish_tile(img, rng), np.array(boxes, dtype=np.float64).reshape(-1, 4), cats
 
 
-def generate_dataset(out: str | Path, n: int, seed: int, val_fraction: float = 0.2, jpeg_quality: int = 90,
-                     progress: bool = True, view: View | str = View.SATELLITE) -> dict:
+def generate_dataset(
+    out: str | Path,
+    n: int,
+    seed: int,
+    val_fraction: float = 0.2,
+    jpeg_quality: int = 90,
+    progress: bool = True,
+    view: View | str = View.SATELLITE,
+) -> dict:
     """Write ``n`` tiles as a YOLO dataset under ``out``; returns the summary also saved in meta.json."""
     if n < 2:
         raise ValueError(f"n must be >= 2 (one train and one val tile), got {n}")
@@ -106,9 +126,19 @@ def generate_dataset(out: str | Path, n: int, seed: int, val_fraction: float = 0
         images[name] = {"split": split, "categories": cats}
     yolo.write_data_yaml(root)
     n_pos = sum(1 for v in images.values() if v["categories"])
-    meta = {"source": "synthetic", "generator": GENERATOR_VERSIONS[View(view)], "view": str(View(view)), "seed": seed, "n": n,
-            "n_train": len(train_idx), "n_val": len(val_idx), "n_positive": n_pos, "n_negative": n - n_pos,
-            "categories": [c.value for c in CATEGORIES], "images": images}
+    meta = {
+        "source": "synthetic",
+        "generator": GENERATOR_VERSIONS[View(view)],
+        "view": str(View(view)),
+        "seed": seed,
+        "n": n,
+        "n_train": len(train_idx),
+        "n_val": len(val_idx),
+        "n_positive": n_pos,
+        "n_negative": n - n_pos,
+        "categories": [c.value for c in CATEGORIES],
+        "images": images,
+    }
     yolo.write_meta(root, meta)
     log.info("wrote %d synthetic tiles (%d with pads) to %s", n, n_pos, root)
     return {k: v for k, v in meta.items() if k != "images"}

@@ -34,14 +34,39 @@ PAINT_BGR = np.array([[235, 238, 240], [40, 200, 235], [235, 238, 240]], float)
 def _h_polygon(c: float, size: float, thick: float) -> np.ndarray:
     """A block letter H centred at (c, c): ``size`` tall, bars ``thick`` wide."""
     h, w, t = size / 2, size * 0.36, thick
-    pts = [(-w, -h), (-w + t, -h), (-w + t, -t / 2), (w - t, -t / 2), (w - t, -h), (w, -h), (w, h), (w - t, h),
-           (w - t, t / 2), (-w + t, t / 2), (-w + t, h), (-w, h)]
+    pts = [
+        (-w, -h),
+        (-w + t, -h),
+        (-w + t, -t / 2),
+        (w - t, -t / 2),
+        (w - t, -h),
+        (w, -h),
+        (w, h),
+        (w - t, h),
+        (w - t, t / 2),
+        (-w + t, t / 2),
+        (-w + t, h),
+        (-w, h),
+    ]
     return (np.array(pts) + c).astype(np.int32)
 
 
 def _cross_polygon(c: float, size: float, thick: float) -> np.ndarray:
     a, t = size / 2, thick / 2
-    pts = [(-t, -a), (t, -a), (t, -t), (a, -t), (a, t), (t, t), (t, a), (-t, a), (-t, t), (-a, t), (-a, -t), (-t, -t)]
+    pts = [
+        (-t, -a),
+        (t, -a),
+        (t, -t),
+        (a, -t),
+        (a, t),
+        (t, t),
+        (t, a),
+        (-t, a),
+        (-t, t),
+        (-a, t),
+        (-a, -t),
+        (-t, -t),
+    ]
     return (np.array(pts) + c).astype(np.int32)
 
 
@@ -49,13 +74,30 @@ def _colour(rng: np.random.Generator, table: np.ndarray, sd: float = 8.0) -> tup
     return tuple(int(v) for v in np.clip(table[rng.integers(len(table))] + rng.normal(0, sd, 3), 0, 255))
 
 
-def _dashed_outline(img: np.ndarray, c: float, r: float, round_pad: bool, thick: int, colour: tuple[int, ...],
-                    dashes_per_side: int) -> None:
+def _dashed_outline(
+    img: np.ndarray,
+    c: float,
+    r: float,
+    round_pad: bool,
+    thick: int,
+    colour: tuple[int, ...],
+    dashes_per_side: int,
+) -> None:
     if round_pad:
         n = dashes_per_side * 4
         for k in range(n):
             a0 = 360.0 * k / n
-            cv2.ellipse(img, (int(round(c)), int(round(c))), (int(r), int(r)), 0, a0, a0 + 180.0 / n, colour, thick, cv2.LINE_AA)
+            cv2.ellipse(
+                img,
+                (int(round(c)), int(round(c))),
+                (int(r), int(r)),
+                0,
+                a0,
+                a0 + 180.0 / n,
+                colour,
+                thick,
+                cv2.LINE_AA,
+            )
         return
     corners = np.array([[c - r, c - r], [c + r, c - r], [c + r, c + r], [c - r, c + r]])
     for k in range(4):
@@ -65,8 +107,9 @@ def _dashed_outline(img: np.ndarray, c: float, r: float, round_pad: bool, thick:
             cv2.line(img, tuple(int(v) for v in a), tuple(int(v) for v in b), colour, thick, cv2.LINE_AA)
 
 
-def draw_pad(category: PadCategory, size_px: float, rng: np.random.Generator,
-             variety: bool = False) -> tuple[np.ndarray, np.ndarray]:
+def draw_pad(
+    category: PadCategory, size_px: float, rng: np.random.Generator, variety: bool = False
+) -> tuple[np.ndarray, np.ndarray]:
     """Pad canvas (S,S,3) BGR and alpha (S,S) float in [0,1], unrotated, centred; S ~ 1.5 x size.
 
     ``variety``: markings that fill 55-100 % of the surface (not always ~85 %), round markings often on
@@ -78,7 +121,9 @@ def draw_pad(category: PadCategory, size_px: float, rng: np.random.Generator,
     mask = np.zeros((s, s), np.uint8)
     surf, paint = _colour(rng, SURFACE_BGR), _colour(rng, PAINT_BGR, 5)
     r = size_px / 2
-    round_pad = category in (PadCategory.H_CIRCLE, PadCategory.RING) or (category == PadCategory.CROSS and rng.random() < 0.5)
+    round_pad = category in (PadCategory.H_CIRCLE, PadCategory.RING) or (
+        category == PadCategory.CROSS and rng.random() < 0.5
+    )
     mscale = rng.uniform(0.55, 1.0) if variety else 1.0
     if variety and round_pad and rng.random() < 0.5:
         round_pad = False  # a round marking on a square touchdown area
@@ -97,8 +142,15 @@ def draw_pad(category: PadCategory, size_px: float, rng: np.random.Generator,
         cv2.circle(img, ci, int(rs * 0.8), paint, edge, cv2.LINE_AA)
         cv2.fillPoly(img, [_h_polygon(c, ss * 0.45, bar)], paint, cv2.LINE_AA)
     elif category == PadCategory.H_SQUARE:
-        inner = np.array([[c - rs * 0.85, c - rs * 0.85], [c + rs * 0.85, c - rs * 0.85], [c + rs * 0.85, c + rs * 0.85],
-                          [c - rs * 0.85, c + rs * 0.85]], np.int32)
+        inner = np.array(
+            [
+                [c - rs * 0.85, c - rs * 0.85],
+                [c + rs * 0.85, c - rs * 0.85],
+                [c + rs * 0.85, c + rs * 0.85],
+                [c - rs * 0.85, c + rs * 0.85],
+            ],
+            np.int32,
+        )
         cv2.polylines(img, [inner], True, paint, edge, cv2.LINE_AA)
         cv2.fillPoly(img, [_h_polygon(c, ss * 0.55, bar)], paint, cv2.LINE_AA)
     elif category == PadCategory.H_PLAIN:
@@ -111,10 +163,20 @@ def draw_pad(category: PadCategory, size_px: float, rng: np.random.Generator,
         text = str(rng.integers(1, 10))
         scale = ss / 45.0
         (tw, th), _ = cv2.getTextSize(text, cv2.FONT_HERSHEY_SIMPLEX, scale, max(2, int(bar * 0.6)))
-        cv2.putText(img, text, (int(c - tw / 2), int(c + th / 2)), cv2.FONT_HERSHEY_SIMPLEX, scale, paint,
-                    max(2, int(bar * 0.6)), cv2.LINE_AA)
+        cv2.putText(
+            img,
+            text,
+            (int(c - tw / 2), int(c + th / 2)),
+            cv2.FONT_HERSHEY_SIMPLEX,
+            scale,
+            paint,
+            max(2, int(bar * 0.6)),
+            cv2.LINE_AA,
+        )
     elif category == PadCategory.H_TRIANGLE:
-        tri = np.array([[c, c - rs * 0.85], [c + rs * 0.8, c + rs * 0.6], [c - rs * 0.8, c + rs * 0.6]], np.int32)
+        tri = np.array(
+            [[c, c - rs * 0.85], [c + rs * 0.8, c + rs * 0.6], [c - rs * 0.8, c + rs * 0.6]], np.int32
+        )
         cv2.polylines(img, [tri], True, paint, edge, cv2.LINE_AA)
         cv2.fillPoly(img, [_h_polygon(c + rs * 0.1, ss * 0.32, bar * 0.8)], paint, cv2.LINE_AA)
     else:  # RING: two concentric rings, no letter
@@ -125,16 +187,30 @@ def draw_pad(category: PadCategory, size_px: float, rng: np.random.Generator,
         if round_pad:
             cv2.circle(img, ci, int(r) - 1, outline, max(1, edge // 2), cv2.LINE_AA)
         else:
-            cv2.rectangle(img, (int(c - r) + 1, int(c - r) + 1), (int(c + r) - 1, int(c + r) - 1), outline,
-                          max(1, edge // 2), cv2.LINE_AA)
+            cv2.rectangle(
+                img,
+                (int(c - r) + 1, int(c - r) + 1),
+                (int(c + r) - 1, int(c + r) - 1),
+                outline,
+                max(1, edge // 2),
+                cv2.LINE_AA,
+            )
     if variety and rng.random() < 0.5:  # dashed perimeter line just inside the edge
-        _dashed_outline(img, c, r * 0.94, round_pad, max(1, edge // 2), (235, 238, 240), int(rng.integers(6, 12)))
+        _dashed_outline(
+            img, c, r * 0.94, round_pad, max(1, edge // 2), (235, 238, 240), int(rng.integers(6, 12))
+        )
     return img, mask.astype(np.float32) / 255.0
 
 
-def composite_pad(tile: np.ndarray, category: PadCategory, size_px: float, centre_px: tuple[float, float],
-                  angle_deg: float, rng: np.random.Generator,
-                  variety: bool = False) -> tuple[float, float, float, float] | None:
+def composite_pad(
+    tile: np.ndarray,
+    category: PadCategory,
+    size_px: float,
+    centre_px: tuple[float, float],
+    angle_deg: float,
+    rng: np.random.Generator,
+    variety: bool = False,
+) -> tuple[float, float, float, float] | None:
     """Blend a rotated pad into ``tile`` in place; returns its box (x0, y0, x1, y1) or None if off-tile."""
     pad, alpha = draw_pad(category, size_px, rng, variety)
     s = pad.shape[0]

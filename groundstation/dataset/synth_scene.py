@@ -13,10 +13,32 @@ import cv2
 import numpy as np
 
 TILE_PX = 640
-FIELD_BGR = np.array([[60, 120, 90], [50, 105, 70], [70, 140, 120], [90, 150, 160], [80, 130, 150],
-                      [40, 90, 60], [110, 160, 170], [60, 100, 110]], dtype=np.float64)
-ROOF_BGR = np.array([[70, 80, 160], [150, 150, 150], [200, 200, 200], [90, 90, 95], [60, 70, 110],
-                     [180, 175, 165], [120, 110, 100], [50, 60, 70]], dtype=np.float64)
+FIELD_BGR = np.array(
+    [
+        [60, 120, 90],
+        [50, 105, 70],
+        [70, 140, 120],
+        [90, 150, 160],
+        [80, 130, 150],
+        [40, 90, 60],
+        [110, 160, 170],
+        [60, 100, 110],
+    ],
+    dtype=np.float64,
+)
+ROOF_BGR = np.array(
+    [
+        [70, 80, 160],
+        [150, 150, 150],
+        [200, 200, 200],
+        [90, 90, 95],
+        [60, 70, 110],
+        [180, 175, 165],
+        [120, 110, 100],
+        [50, 60, 70],
+    ],
+    dtype=np.float64,
+)
 
 
 def smooth_noise(rng: np.random.Generator, size: int, cells: int, channels: int = 1) -> np.ndarray:
@@ -53,7 +75,9 @@ def _trees(img: np.ndarray, rng: np.random.Generator, n: int, sun: np.ndarray) -
         cv2.circle(img, tuple(c.astype(int)), r, _jitter(rng, np.array([40, 85, 45]), 12), -1, cv2.LINE_AA)
 
 
-def _buildings(img: np.ndarray, rng: np.random.Generator, n: int, sun: np.ndarray, size: tuple[float, float]) -> None:
+def _buildings(
+    img: np.ndarray, rng: np.random.Generator, n: int, sun: np.ndarray, size: tuple[float, float]
+) -> None:
     ang = rng.uniform(0, 90)
     for _ in range(n):
         cx, cy = rng.uniform(0, TILE_PX, 2)
@@ -64,8 +88,14 @@ def _buildings(img: np.ndarray, rng: np.random.Generator, n: int, sun: np.ndarra
         roof = _jitter(rng, ROOF_BGR[rng.integers(len(ROOF_BGR))], 10)
         cv2.fillPoly(img, [_rot_rect(cx, cy, w, h, a)], roof, cv2.LINE_AA)
         if rng.random() < 0.4:  # ridge line or rooftop unit
-            cv2.line(img, tuple(_rot_rect(cx, cy, w, 1, a)[0]), tuple(_rot_rect(cx, cy, w, 1, a)[2]),
-                     tuple(int(v * 0.8) for v in roof), 2, cv2.LINE_AA)
+            cv2.line(
+                img,
+                tuple(_rot_rect(cx, cy, w, 1, a)[0]),
+                tuple(_rot_rect(cx, cy, w, 1, a)[2]),
+                tuple(int(v * 0.8) for v in roof),
+                2,
+                cv2.LINE_AA,
+            )
 
 
 def _distractors(img: np.ndarray, rng: np.random.Generator) -> None:
@@ -74,15 +104,27 @@ def _distractors(img: np.ndarray, rng: np.random.Generator) -> None:
         c = tuple(int(v) for v in rng.uniform(40, TILE_PX - 40, 2))
         if kind == 0:  # roundabout / tank: light ring
             r = int(rng.uniform(20, 70))
-            cv2.circle(img, c, r, _jitter(rng, np.array([190, 195, 200]), 20), int(rng.uniform(2, 10)), cv2.LINE_AA)
+            cv2.circle(
+                img, c, r, _jitter(rng, np.array([190, 195, 200]), 20), int(rng.uniform(2, 10)), cv2.LINE_AA
+            )
         elif kind == 1:  # painted road letter
-            cv2.putText(img, str(rng.choice(list("PSTAXO"))), c, cv2.FONT_HERSHEY_SIMPLEX, rng.uniform(1.0, 2.5),
-                        (215, 220, 225), int(rng.uniform(2, 6)), cv2.LINE_AA)
+            cv2.putText(
+                img,
+                str(rng.choice(list("PSTAXO"))),
+                c,
+                cv2.FONT_HERSHEY_SIMPLEX,
+                rng.uniform(1.0, 2.5),
+                (215, 220, 225),
+                int(rng.uniform(2, 6)),
+                cv2.LINE_AA,
+            )
         elif kind == 2:  # zebra crossing
             ang = rng.uniform(0, 180)
             for k in range(6):
                 d = np.array([np.cos(np.radians(ang)), np.sin(np.radians(ang))]) * (k * 9)
-                cv2.fillPoly(img, [_rot_rect(c[0] + d[0], c[1] + d[1], 5, 30, ang)], (220, 225, 230), cv2.LINE_AA)
+                cv2.fillPoly(
+                    img, [_rot_rect(c[0] + d[0], c[1] + d[1], 5, 30, ang)], (220, 225, 230), cv2.LINE_AA
+                )
         else:  # sports court or plain concrete slab
             w, h = rng.uniform(40, 110, 2)
             box = _rot_rect(c[0], c[1], w, h, rng.uniform(0, 90))
@@ -111,8 +153,13 @@ def draw_background(rng: np.random.Generator) -> np.ndarray:
         for _ in range(rng.integers(1, 4)):
             _road(img, rng, int(rng.uniform(30, 70)), _jitter(rng, np.array([80, 82, 85]), 8))
         urban = kind == "urban"
-        _buildings(img, rng, int(rng.integers(20, 45) if urban else rng.integers(8, 25)), sun,
-                   (60, 200) if urban else (45, 90))
+        _buildings(
+            img,
+            rng,
+            int(rng.integers(20, 45) if urban else rng.integers(8, 25)),
+            sun,
+            (60, 200) if urban else (45, 90),
+        )
         _trees(img, rng, int(rng.integers(0, 15) if urban else rng.integers(15, 50)), sun)
     _distractors(img, rng)
     return img

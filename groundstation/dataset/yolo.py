@@ -76,8 +76,13 @@ def prepare_dirs(root: Path) -> None:
 
 
 def write_data_yaml(root: Path) -> None:
-    data = {"path": str(root.resolve()), "train": "images/train", "val": "images/val",
-            "nc": len(CLASS_NAMES), "names": list(CLASS_NAMES)}
+    data = {
+        "path": str(root.resolve()),
+        "train": "images/train",
+        "val": "images/val",
+        "nc": len(CLASS_NAMES),
+        "names": list(CLASS_NAMES),
+    }
     (root / "data.yaml").write_text(yaml.safe_dump(data, sort_keys=False))
 
 

@@ -40,7 +40,9 @@ def random_brightness(img: np.ndarray, brightness: float, rng: np.random.Generat
     return apply_value_gain(img, 1.0 if brightness == 0.0 else float(g))
 
 
-def random_saturation(img: np.ndarray, rng: np.random.Generator, amount: float = SATURATION_GAIN) -> np.ndarray:
+def random_saturation(
+    img: np.ndarray, rng: np.random.Generator, amount: float = SATURATION_GAIN
+) -> np.ndarray:
     g = np.float32(rng.uniform(1.0 - amount, 1.0 + amount))
     f = img.astype(np.float32)
     grey = f.mean(axis=2, keepdims=True)
@@ -60,8 +62,13 @@ def affine_boxes(boxes: np.ndarray, m: np.ndarray, size_px: int) -> np.ndarray:
     return out[keep]
 
 
-def random_scale_translate(img: np.ndarray, boxes: np.ndarray, scale: float, rng: np.random.Generator,
-                           translate: float = TRANSLATE_FRACTION) -> tuple[np.ndarray, np.ndarray]:
+def random_scale_translate(
+    img: np.ndarray,
+    boxes: np.ndarray,
+    scale: float,
+    rng: np.random.Generator,
+    translate: float = TRANSLATE_FRACTION,
+) -> tuple[np.ndarray, np.ndarray]:
     """Zoom by a gain in [1-S, 1+S] about the centre and shift by up to ``translate`` of the side."""
     size = img.shape[0]
     gain = float(rng.uniform(1.0 - scale, 1.0 + scale))
@@ -78,7 +85,9 @@ def random_scale_translate(img: np.ndarray, boxes: np.ndarray, scale: float, rng
     return warped, affine_boxes(boxes, m, size)
 
 
-def random_flips(img: np.ndarray, boxes: np.ndarray, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+def random_flips(
+    img: np.ndarray, boxes: np.ndarray, rng: np.random.Generator
+) -> tuple[np.ndarray, np.ndarray]:
     size = img.shape[1]
     lr, ud = rng.random(2) < 0.5
     b = boxes.copy()
@@ -92,11 +101,14 @@ def random_flips(img: np.ndarray, boxes: np.ndarray, rng: np.random.Generator) -
     return np.ascontiguousarray(img), b
 
 
-def augment(img: np.ndarray, boxes: np.ndarray, scale: float, brightness: float,
-            rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+def augment(
+    img: np.ndarray, boxes: np.ndarray, scale: float, brightness: float, rng: np.random.Generator
+) -> tuple[np.ndarray, np.ndarray]:
     """The full training augmentation of one square image and its (N,4) px boxes."""
     if not (0.0 <= scale <= 1.0 and 0.0 <= brightness <= 1.0):
-        raise ValueError(f"scale and brightness must lie in [0, 1], got scale={scale}, brightness={brightness}")
+        raise ValueError(
+            f"scale and brightness must lie in [0, 1], got scale={scale}, brightness={brightness}"
+        )
     img, boxes = random_scale_translate(img, boxes, scale, rng)
     img, boxes = random_flips(img, boxes, rng)
     img = random_saturation(img, rng)

@@ -35,8 +35,9 @@ class SplitData:
 
     def subset(self, idx: np.ndarray) -> SplitData:
         idx = np.asarray(idx, dtype=np.int64)
-        return SplitData(self.images[idx], [self.boxes[i] for i in idx], [self.names[i] for i in idx],
-                         self.orig_sizes[idx])
+        return SplitData(
+            self.images[idx], [self.boxes[i] for i in idx], [self.names[i] for i in idx], self.orig_sizes[idx]
+        )
 
 
 def _cache_key(pairs: list[tuple[Path, Path]], size_px: int) -> str:
@@ -79,8 +80,15 @@ def load_split(root: str | Path, split: str, size_px: int, use_cache: bool = Tru
         offs = np.cumsum([0] + [len(b) for b in boxes])
         flat = np.concatenate(boxes).reshape(-1, 4) if boxes else np.zeros((0, 4))
         tmp = cache.with_name(f"{cache.stem}.{os.getpid()}.tmp.npz")  # two jobs may load one split at once
-        np.savez(tmp, key=np.array(key), images=images, boxes=flat, box_offsets=offs,
-                 names=np.array(data.names), orig_sizes=sizes)
+        np.savez(
+            tmp,
+            key=np.array(key),
+            images=images,
+            boxes=flat,
+            box_offsets=offs,
+            names=np.array(data.names),
+            orig_sizes=sizes,
+        )
         tmp.replace(cache)
     log.info("loaded %s/%s: %d images at %d px", root, split, len(pairs), size_px)
     return data

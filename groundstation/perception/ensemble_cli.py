@@ -33,9 +33,20 @@ def subset_indices(n: int, k: int, seed: int) -> list[np.ndarray]:
     return [np.sort(part) for part in np.array_split(perm, k)]
 
 
-def train_ensemble(data: str | Path, out: str | Path, k: int, *, scale: float, brightness: float, seed: int,
-                   epochs: int | None = None, config: str = str(DEFAULT_TRAIN_CONFIG), init: str | None = None,
-                   input_size: int | None = None, progress: bool = True) -> dict:
+def train_ensemble(
+    data: str | Path,
+    out: str | Path,
+    k: int,
+    *,
+    scale: float,
+    brightness: float,
+    seed: int,
+    epochs: int | None = None,
+    config: str = str(DEFAULT_TRAIN_CONFIG),
+    init: str | None = None,
+    input_size: int | None = None,
+    progress: bool = True,
+) -> dict:
     tcfg = load_train_config(config, {"epochs": epochs})
     dcfg = load_detector_config(overrides={"input_size_px": input_size})
     n_train = len(yolo.list_split(data, "train"))
@@ -45,14 +56,46 @@ def train_ensemble(data: str | Path, out: str | Path, k: int, *, scale: float, b
     for j in range(k):
         idx = np.sort(np.concatenate([p for i, p in enumerate(parts) if i != j]))
         log.info("ensemble member %d/%d: %d of %d training images", j + 1, k, len(idx), n_train)
-        rep = run_training(data, out, scale=scale, brightness=brightness, seed=seed + j, tcfg=tcfg, dcfg=dcfg,
-                           init=init, train_indices=idx, checkpoint_name=f"member_{j}.pt", progress=progress)
-        members.append({"checkpoint": f"member_{j}.pt", "held_out_subset": j, **{m: rep[m] for m in METRIC_KEYS},
-                        "weights_sha256": rep["weights_sha256"]})
-    (out / ENSEMBLE_MANIFEST).write_text(json.dumps({"members": [m["checkpoint"] for m in members], "k": k,
-                                                      "seed": seed, "scale": scale, "brightness": brightness}, indent=1))
+        rep = run_training(
+            data,
+            out,
+            scale=scale,
+            brightness=brightness,
+            seed=seed + j,
+            tcfg=tcfg,
+            dcfg=dcfg,
+            init=init,
+            train_indices=idx,
+            checkpoint_name=f"member_{j}.pt",
+            progress=progress,
+        )
+        members.append(
+            {
+                "checkpoint": f"member_{j}.pt",
+                "held_out_subset": j,
+                **{m: rep[m] for m in METRIC_KEYS},
+                "weights_sha256": rep["weights_sha256"],
+            }
+        )
+    (out / ENSEMBLE_MANIFEST).write_text(
+        json.dumps(
+            {
+                "members": [m["checkpoint"] for m in members],
+                "k": k,
+                "seed": seed,
+                "scale": scale,
+                "brightness": brightness,
+            },
+            indent=1,
+        )
+    )
     fused = evaluate_model(str(out), str(data), "val", config)
-    return {**{m: fused[m] for m in METRIC_KEYS}, "k": k, "members": members, "ensemble_dir": str(out.resolve())}
+    return {
+        **{m: fused[m] for m in METRIC_KEYS},
+        "k": k,
+        "members": members,
+        "ensemble_dir": str(out.resolve()),
+    }
 
 
 def main(argv: list[str]) -> int:
@@ -71,9 +114,19 @@ def main(argv: list[str]) -> int:
     p.add_argument("--no-progress", action="store_true")
     args = p.parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(levelname)s %(name)s: %(message)s")
-    report = train_ensemble(args.data, args.out, args.k, scale=args.scale, brightness=args.brightness, seed=args.seed,
-                            epochs=args.epochs, config=args.config, init=args.init, input_size=args.input_size,
-                            progress=not args.no_progress)
+    report = train_ensemble(
+        args.data,
+        args.out,
+        args.k,
+        scale=args.scale,
+        brightness=args.brightness,
+        seed=args.seed,
+        epochs=args.epochs,
+        config=args.config,
+        init=args.init,
+        input_size=args.input_size,
+        progress=not args.no_progress,
+    )
     write_report(report, args.report)
     print(" ".join(f"{k}={report[k]:.4f}" for k in METRIC_KEYS) + f" members={args.k}")
     return 0

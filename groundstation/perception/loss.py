@@ -23,7 +23,9 @@ CENTRE_RADIUS_STRIDES = 2.5
 BOX_LOSS_WEIGHT = 2.0
 
 
-def assign_targets(boxes: np.ndarray, centres: np.ndarray, strides: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def assign_targets(
+    boxes: np.ndarray, centres: np.ndarray, strides: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
     """(K,4) px boxes -> positive mask (N,) and each positive cell's target box (N,4)."""
     n = centres.shape[0]
     pos = np.zeros(n, dtype=bool)
@@ -40,7 +42,12 @@ def assign_targets(boxes: np.ndarray, centres: np.ndarray, strides: np.ndarray) 
             if not lo <= side <= hi:
                 continue
             on_level = strides == s
-            inside = (centres[:, 0] > b[0]) & (centres[:, 0] < b[2]) & (centres[:, 1] > b[1]) & (centres[:, 1] < b[3])
+            inside = (
+                (centres[:, 0] > b[0])
+                & (centres[:, 0] < b[2])
+                & (centres[:, 1] > b[1])
+                & (centres[:, 1] < b[3])
+            )
             near = (np.abs(centres - gc) < CENTRE_RADIUS_STRIDES * s).all(axis=1)
             cand = on_level & inside & near
             holder = on_level & (np.abs(centres - gc) <= s / 2).all(axis=1)
@@ -52,8 +59,9 @@ def assign_targets(boxes: np.ndarray, centres: np.ndarray, strides: np.ndarray) 
     return pos, target
 
 
-def detection_loss(raw: torch.Tensor, pos: torch.Tensor, target: torch.Tensor, centres: torch.Tensor,
-                   strides: torch.Tensor) -> tuple[torch.Tensor, dict[str, float]]:
+def detection_loss(
+    raw: torch.Tensor, pos: torch.Tensor, target: torch.Tensor, centres: torch.Tensor, strides: torch.Tensor
+) -> tuple[torch.Tensor, dict[str, float]]:
     """raw (B,N,5), pos (B,N) bool, target (B,N,4) px -> scalar loss and its parts for logging."""
     n_pos = max(int(pos.sum()), 1)
     obj_target = torch.zeros_like(raw[..., 0])

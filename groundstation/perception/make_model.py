@@ -49,8 +49,10 @@ def sitl_tables(model: Path, frames_per_band: int, world_seeds: list[int]) -> di
     from groundstation.perception.sitl_frames import evaluate_on_sitl_frames
 
     det = load_detector(model)
-    out = {str(ws): evaluate_on_sitl_frames(det, SITL_CONDITIONS, frames_per_band, 0, world_seed=ws)
-           for ws in world_seeds}
+    out = {
+        str(ws): evaluate_on_sitl_frames(det, SITL_CONDITIONS, frames_per_band, 0, world_seed=ws)
+        for ws in world_seeds
+    }
     torch.set_num_threads(load_train_config().num_threads)
     return out
 
@@ -71,10 +73,18 @@ def main(argv: list[str]) -> int:
     p.add_argument("--epochs", type=int, default=DEFAULT_EPOCHS, help="training epochs")
     p.add_argument("--work", default=str(REPO / "out" / "make-model"), help="folder for the dataset and run")
     p.add_argument("--out", default=str(REPO / "models" / "helipad.pt"), help="where the shipped model goes")
-    p.add_argument("--view", default=DEFAULT_VIEW.value, choices=[v.value for v in View],
-                   help="synthetic tiles' view (dataset synth --view)")
-    p.add_argument("--sitl-frames-per-band", type=int, default=40,
-                   help="SITL frames per band for the before/after table in the report (0: skip)")
+    p.add_argument(
+        "--view",
+        default=DEFAULT_VIEW.value,
+        choices=[v.value for v in View],
+        help="synthetic tiles' view (dataset synth --view)",
+    )
+    p.add_argument(
+        "--sitl-frames-per-band",
+        type=int,
+        default=40,
+        help="SITL frames per band for the before/after table in the report (0: skip)",
+    )
     p.add_argument("--sitl-world-seeds", default="7,11", help="town layouts of that table")
     args = p.parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(levelname)s %(name)s: %(message)s")
@@ -83,29 +93,59 @@ def main(argv: list[str]) -> int:
     seeds = [int(v) for v in args.sitl_world_seeds.split(",") if v.strip()]
     before = None
     if args.sitl_frames_per_band > 0 and out.is_file():
-        before = {"weights_sha256": load_checkpoint(out)[2].get("weights_sha256"),
-                  "sitl_frames": sitl_tables(out, args.sitl_frames_per_band, seeds)}
+        before = {
+            "weights_sha256": load_checkpoint(out)[2].get("weights_sha256"),
+            "sitl_frames": sitl_tables(out, args.sitl_frames_per_band, seeds),
+        }
     view = View(args.view)
-    data = work / (f"synth_n{args.n}_s{args.data_seed}" + ("" if view == View.SATELLITE else f"_{view.value}"))
+    data = work / (
+        f"synth_n{args.n}_s{args.data_seed}" + ("" if view == View.SATELLITE else f"_{view.value}")
+    )
     ensure_synth(data, args.n, args.data_seed, view)
     tcfg = load_train_config(overrides={"epochs": args.epochs})
-    report = run_training(data, work / "run", scale=BASELINE_SCALE, brightness=BASELINE_BRIGHTNESS, seed=args.seed,
-                          tcfg=tcfg, checkpoint_name="helipad.pt")
+    report = run_training(
+        data,
+        work / "run",
+        scale=BASELINE_SCALE,
+        brightness=BASELINE_BRIGHTNESS,
+        seed=args.seed,
+        tcfg=tcfg,
+        checkpoint_name="helipad.pt",
+    )
     out.parent.mkdir(parents=True, exist_ok=True)
     shutil.copyfile(work / "run" / "helipad.pt", out)
     shutil.copyfile(work / "run" / "helipad.curves.png", out.with_suffix(".curves.png"))
-    report = {**report, "checkpoint": _rel(out), "recipe": {"command": "python -m groundstation make-model " + " ".join(argv),
-              "n_tiles": args.n, "data_seed": args.data_seed, "view": view.value}}
+    report = {
+        **report,
+        "checkpoint": _rel(out),
+        "recipe": {
+            "command": "python -m groundstation make-model " + " ".join(argv),
+            "n_tiles": args.n,
+            "data_seed": args.data_seed,
+            "view": view.value,
+        },
+    }
     report["data"] = _rel(data)
     if args.sitl_frames_per_band > 0:
-        after = {"weights_sha256": report["weights_sha256"],
-                 "sitl_frames": sitl_tables(out, args.sitl_frames_per_band, seeds)}
-        report["sitl_frames"] = {"frames_per_band": args.sitl_frames_per_band, "seed": 0, "before": before,
-                                 "after": after}
+        after = {
+            "weights_sha256": report["weights_sha256"],
+            "sitl_frames": sitl_tables(out, args.sitl_frames_per_band, seeds),
+        }
+        report["sitl_frames"] = {
+            "frames_per_band": args.sitl_frames_per_band,
+            "seed": 0,
+            "before": before,
+            "after": after,
+        }
         for ws in seeds:
             for when, run in (("before", before), ("after", after)):
                 if run is not None:
-                    print(f"{when}, town layout {ws}:\n" + format_table(run["sitl_frames"][str(ws)], "recall", probe=True))
+                    print(
+                        f"{when}, town layout {ws}:\n"
+                        + format_table(run["sitl_frames"][str(ws)], "recall", probe=True)
+                    )
     out.with_suffix(".report.json").write_text(json.dumps(report, indent=1))
-    print(" ".join(f"{k}={report[k]:.4f}" for k in METRIC_KEYS) + f" weights_sha256={report['weights_sha256']}")
+    print(
+        " ".join(f"{k}={report[k]:.4f}" for k in METRIC_KEYS) + f" weights_sha256={report['weights_sha256']}"
+    )
     return 0

@@ -26,8 +26,16 @@ def _to_coco(gts: list[np.ndarray]) -> COCO:
         images.append({"id": i + 1, "width": 1, "height": 1})
         for b in np.asarray(g, dtype=np.float64).reshape(-1, 4):
             w, h = float(b[2] - b[0]), float(b[3] - b[1])
-            anns.append({"id": len(anns) + 1, "image_id": i + 1, "category_id": 1, "bbox": [float(b[0]), float(b[1]), w, h],
-                         "area": w * h, "iscrowd": 0})
+            anns.append(
+                {
+                    "id": len(anns) + 1,
+                    "image_id": i + 1,
+                    "category_id": 1,
+                    "bbox": [float(b[0]), float(b[1]), w, h],
+                    "area": w * h,
+                    "iscrowd": 0,
+                }
+            )
     coco = COCO()
     coco.dataset = {"images": images, "annotations": anns, "categories": [{"id": 1, "name": "helipad"}]}
     with contextlib.redirect_stdout(io.StringIO()):
@@ -42,8 +50,16 @@ def coco_map(gts: list[np.ndarray], dets: list[tuple[np.ndarray, np.ndarray]]) -
     if sum(len(np.asarray(g).reshape(-1, 4)) for g in gts) == 0:
         log.warning("coco_map: no ground-truth boxes at all; mAP is undefined, reporting 0")
         return 0.0, 0.0
-    results = [{"image_id": i + 1, "category_id": 1, "bbox": [float(b[0]), float(b[1]), float(b[2] - b[0]), float(b[3] - b[1])],
-                "score": float(s)} for i, (bs, ss) in enumerate(dets) for b, s in zip(bs, ss, strict=True)]
+    results = [
+        {
+            "image_id": i + 1,
+            "category_id": 1,
+            "bbox": [float(b[0]), float(b[1]), float(b[2] - b[0]), float(b[3] - b[1])],
+            "score": float(s),
+        }
+        for i, (bs, ss) in enumerate(dets)
+        for b, s in zip(bs, ss, strict=True)
+    ]
     if not results:
         return 0.0, 0.0
     gt = _to_coco(gts)
@@ -58,8 +74,12 @@ def coco_map(gts: list[np.ndarray], dets: list[tuple[np.ndarray, np.ndarray]]) -
     return max(map50, 0.0), max(map50_95, 0.0)
 
 
-def precision_recall(gts: list[np.ndarray], dets: list[tuple[np.ndarray, np.ndarray]], conf_threshold: float,
-                     iou_threshold: float = 0.5) -> tuple[float, float]:
+def precision_recall(
+    gts: list[np.ndarray],
+    dets: list[tuple[np.ndarray, np.ndarray]],
+    conf_threshold: float,
+    iou_threshold: float = 0.5,
+) -> tuple[float, float]:
     """Precision and recall of the detections scoring >= ``conf_threshold`` (1.0 where undefined: no claims)."""
     tp = fp = n_gt = 0
     for g, (bs, ss) in zip(gts, dets, strict=True):

@@ -44,7 +44,9 @@ class TrainConfig(FrozenConfig):
     epochs: int = Field(30, ge=1, le=1000, description="passes over the training split")
     batch_size: int = Field(16, ge=1, le=1024, description="images per optimiser step")
     lr: float = Field(0.003, gt=0.0, le=1.0, description="AdamW peak learning rate from scratch")
-    finetune_lr: float = Field(0.001, gt=0.0, le=1.0, description="peak learning rate when fine-tuning (--init)")
+    finetune_lr: float = Field(
+        0.001, gt=0.0, le=1.0, description="peak learning rate when fine-tuning (--init)"
+    )
     weight_decay: float = Field(0.0005, ge=0.0, le=1.0, description="AdamW decoupled weight decay")
     warmup_epochs: float = Field(1.0, ge=0.0, le=100.0, description="linear warm-up length, epochs")
     num_threads: int = Field(1, ge=1, le=64, description="torch intra-op threads (fixed for determinism)")
@@ -53,7 +55,9 @@ class TrainConfig(FrozenConfig):
     eval_every_epochs: int = Field(1, ge=1, le=1000, description="validation period, epochs")
 
 
-def load_train_config(path: str | Path | None = DEFAULT_TRAIN_CONFIG, overrides: dict | None = None) -> TrainConfig:
+def load_train_config(
+    path: str | Path | None = DEFAULT_TRAIN_CONFIG, overrides: dict | None = None
+) -> TrainConfig:
     return load_config(TrainConfig, path, overrides)
 
 
@@ -66,8 +70,9 @@ class TrainResult:
     wall_time_s: float = 0.0
 
 
-def evaluate_split(detector: Detector | EnsembleDetector, data: SplitData, eval_conf: float, pr_conf: float,
-                   batch: int = 32) -> dict:
+def evaluate_split(
+    detector: Detector | EnsembleDetector, data: SplitData, eval_conf: float, pr_conf: float, batch: int = 32
+) -> dict:
     """mAP50, mAP50-95 (pycocotools), precision and recall of ``detector`` on a cached split."""
     dets: list[tuple[np.ndarray, np.ndarray]] = []
     if isinstance(detector, EnsembleDetector):
@@ -86,15 +91,27 @@ def _lr_at(step: int, total: int, warmup: int, peak: float) -> float:
     return peak * (MIN_LR_FRACTION + (1 - MIN_LR_FRACTION) * 0.5 * (1 + math.cos(math.pi * t)))
 
 
-def _batch(data: SplitData, idx: np.ndarray, index_base: np.ndarray, scale: float, brightness: float, seed: int,
-           epoch: int, centres: np.ndarray, strides: np.ndarray, sensor: SensorAugment | None = None,
-           dcfg: DetectorConfig | None = None) -> tuple[torch.Tensor, ...]:
+def _batch(
+    data: SplitData,
+    idx: np.ndarray,
+    index_base: np.ndarray,
+    scale: float,
+    brightness: float,
+    seed: int,
+    epoch: int,
+    centres: np.ndarray,
+    strides: np.ndarray,
+    sensor: SensorAugment | None = None,
+    dcfg: DetectorConfig | None = None,
+) -> tuple[torch.Tensor, ...]:
     imgs, poss, tgts = [], [], []
     for i in idx:
         k = int(index_base[i])
         img, boxes = augment(data.images[i], data.boxes[i], scale, brightness, sample_rng(seed, epoch, k))
         if sensor is not None and sensor.active:
-            img = apply_sensor(img, sensor, seed, epoch, k, dcfg.low_light_below, dcfg.low_light_target, boxes)
+            img = apply_sensor(
+                img, sensor, seed, epoch, k, dcfg.low_light_below, dcfg.low_light_target, boxes
+            )
         pos, tgt = assign_targets(boxes, centres, strides)
         imgs.append(img[..., ::-1])
         poss.append(pos)
@@ -103,10 +120,20 @@ def _batch(data: SplitData, idx: np.ndarray, index_base: np.ndarray, scale: floa
     return x, torch.from_numpy(np.stack(poss)), torch.from_numpy(np.stack(tgts))
 
 
-def train(train_data: SplitData, val_data: SplitData, *, scale: float, brightness: float, seed: int,
-          tcfg: TrainConfig, dcfg: DetectorConfig, init: str | Path | None = None,
-          index_base: np.ndarray | None = None, progress: bool = True,
-          sensor: SensorAugment | None = None) -> TrainResult:
+def train(
+    train_data: SplitData,
+    val_data: SplitData,
+    *,
+    scale: float,
+    brightness: float,
+    seed: int,
+    tcfg: TrainConfig,
+    dcfg: DetectorConfig,
+    init: str | Path | None = None,
+    index_base: np.ndarray | None = None,
+    progress: bool = True,
+    sensor: SensorAugment | None = None,
+) -> TrainResult:
     """Train (or fine-tune from ``init``) on cached splits; validates per ``eval_every_epochs``.
 
     ``sensor``: the sensor-effect augmentation strengths (None or all 0: none, the base recipe)."""
@@ -120,7 +147,9 @@ def train(train_data: SplitData, val_data: SplitData, *, scale: float, brightnes
     else:
         model = HelipadNet(dcfg)
     if train_data.images.shape[1] != dcfg.input_size_px:
-        raise ValueError(f"train: images are {train_data.images.shape[1]} px but the model input is {dcfg.input_size_px} px")
+        raise ValueError(
+            f"train: images are {train_data.images.shape[1]} px but the model input is {dcfg.input_size_px} px"
+        )
     index_base = np.arange(len(train_data)) if index_base is None else np.asarray(index_base)
     centres_t, strides_t = cell_centres(dcfg.input_size_px)
     centres, strides = centres_t.numpy(), strides_t.numpy()
@@ -135,11 +164,14 @@ def train(train_data: SplitData, val_data: SplitData, *, scale: float, brightnes
         order = np.random.default_rng([seed, epoch, 0x0DE]).permutation(len(train_data))
         sums: dict[str, float] = {}
         t0 = time.perf_counter()
-        bar = tqdm(range(steps_per_epoch), desc=f"epoch {epoch + 1}/{tcfg.epochs}", disable=not progress, leave=False)
+        bar = tqdm(
+            range(steps_per_epoch), desc=f"epoch {epoch + 1}/{tcfg.epochs}", disable=not progress, leave=False
+        )
         for b in bar:
             idx = order[b * tcfg.batch_size : (b + 1) * tcfg.batch_size]
-            x, pos, tgt = _batch(train_data, idx, index_base, scale, brightness, seed, epoch, centres, strides,
-                                 sensor, dcfg)
+            x, pos, tgt = _batch(
+                train_data, idx, index_base, scale, brightness, seed, epoch, centres, strides, sensor, dcfg
+            )
             for g in opt.param_groups:
                 g["lr"] = _lr_at(step, total, warmup, peak)
             loss, parts = detection_loss(flatten_outputs(model(x)), pos, tgt, centres_t, strides_t)
@@ -155,7 +187,9 @@ def train(train_data: SplitData, val_data: SplitData, *, scale: float, brightnes
         row = {"epoch": epoch + 1, **{k: v / len(train_data) for k, v in sums.items()}}
         if (epoch + 1) % tcfg.eval_every_epochs == 0 or epoch + 1 == tcfg.epochs:
             model.eval()
-            row |= evaluate_split(Detector(model, dcfg), val_data, tcfg.eval_conf_threshold, tcfg.pr_conf_threshold)
+            row |= evaluate_split(
+                Detector(model, dcfg), val_data, tcfg.eval_conf_threshold, tcfg.pr_conf_threshold
+            )
             torch.set_num_threads(tcfg.num_threads)  # nothing may change it mid-run (determinism, speed)
         result.history.append(row)
         log.info("epoch %d: %s", epoch + 1, {k: round(v, 4) for k, v in row.items()})

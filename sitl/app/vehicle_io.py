@@ -14,7 +14,12 @@ def to_reference(t: ControlTarget) -> Reference:
     JAX arrays: seven dispatches, most of a tick's cost at 200 Hz)."""
     f = lambda v: np.asarray(v, dtype=np.float32)  # noqa: E731
     return Reference(
-        f(t.vel_ned_m_s), f(t.pos_ned_m), f(t.pos_hold), f(t.yaw_rad), f(t.yaw_rate_rad_s), f(t.yaw_hold),
+        f(t.vel_ned_m_s),
+        f(t.pos_ned_m),
+        f(t.pos_hold),
+        f(t.yaw_rad),
+        f(t.yaw_rate_rad_s),
+        f(t.yaw_hold),
         f(t.motors_on),
     )
 

@@ -45,6 +45,7 @@ class SensorConfig(FrozenConfig):
 
 ENCODINGS = ("jpeg", "png", "bgr8")  # the camera contract's encodings (msgs/camera.py)
 
+
 class CameraConfig(FrozenConfig):
     """Pinhole camera looking down the body z axis (image top = nose), mounted under the vehicle."""
 
@@ -55,7 +56,8 @@ class CameraConfig(FrozenConfig):
     mount_body_m: tuple[float, float, float] = Field((0.0, 0.0, 1.2), description="lens in body FRD, m")
     jpeg_quality: int = Field(88, ge=10, le=100, description="JPEG quality of the published frames")
     encoding: str = Field(
-        "jpeg", description="jpeg, png or bgr8 (raw pixels: no compression artefacts and no codec cost; "
+        "jpeg",
+        description="jpeg, png or bgr8 (raw pixels: no compression artefacts and no codec cost; "
         "what lockstep campaigns use on loopback, where bandwidth costs nothing)",
     )
     sensor: SensorConfig = SensorConfig()

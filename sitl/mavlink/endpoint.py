@@ -212,7 +212,10 @@ class MavlinkEndpoint:
                 link.send(self._build(msg_name, link, snap))
 
     def send_now(
-        self, snap: telemetry.Snapshot, names: tuple[str, ...], heartbeat: bool = False,
+        self,
+        snap: telemetry.Snapshot,
+        names: tuple[str, ...],
+        heartbeat: bool = False,
         links: tuple[str, ...] | None = None,
     ) -> None:
         """Send ``names`` for ``snap`` now on ``links`` (default: every link; lockstep: the pose a frame was

@@ -26,21 +26,35 @@ def _floats(text: str, n: int | None = None) -> list[float]:
     except ValueError as e:
         raise argparse.ArgumentTypeError(f"expected comma-separated numbers, got {text!r}") from e
     if not vals or (n is not None and len(vals) != n):
-        raise argparse.ArgumentTypeError(f"expected {n or 'one or more'} comma-separated numbers, got {text!r}")
+        raise argparse.ArgumentTypeError(
+            f"expected {n or 'one or more'} comma-separated numbers, got {text!r}"
+        )
     return vals
 
 
 def _parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(prog="python -m sitl.vehicle", description=__doc__.split("\n\n")[0])
     sub = ap.add_subparsers(dest="cmd", required=True)
-    d = sub.add_parser("dispersion", help="many position-held descents in turbulence: where do they touch down?")
+    d = sub.add_parser(
+        "dispersion", help="many position-held descents in turbulence: where do they touch down?"
+    )
     d.add_argument("--vehicles", type=int, default=1000, help="vehicles per case (batched)")
-    d.add_argument("--sigma", type=_floats, default=[0.0, 1.5, 3.0], help="Dryden intensities, m/s, comma-separated")
-    d.add_argument("--start-height-m", type=float, default=10.0, help="gear height above the ground at the start")
+    d.add_argument(
+        "--sigma", type=_floats, default=[0.0, 1.5, 3.0], help="Dryden intensities, m/s, comma-separated"
+    )
+    d.add_argument(
+        "--start-height-m", type=float, default=10.0, help="gear height above the ground at the start"
+    )
     d.add_argument("--descent-m-s", type=float, default=1.0, help="commanded sink rate")
-    d.add_argument("--wind-ned", type=lambda t: _floats(t, 3), default=[0.0, 0.0, 0.0], help="steady wind N,E,D m/s")
-    d.add_argument("--seed", type=int, default=0, help="turbulence seeds are derived from it, one per vehicle")
-    d.add_argument("--vehicle-config", type=Path, default=None, help="vehicle YAML (default configs/vehicle.yaml)")
+    d.add_argument(
+        "--wind-ned", type=lambda t: _floats(t, 3), default=[0.0, 0.0, 0.0], help="steady wind N,E,D m/s"
+    )
+    d.add_argument(
+        "--seed", type=int, default=0, help="turbulence seeds are derived from it, one per vehicle"
+    )
+    d.add_argument(
+        "--vehicle-config", type=Path, default=None, help="vehicle YAML (default configs/vehicle.yaml)"
+    )
     d.add_argument("--out", type=Path, default=Path("out/dispersion"), help="folder for the figure")
     d.add_argument("--report", type=Path, default=None, help="write the figures as JSON here")
     d.add_argument("--no-progress", action="store_true", help="no progress bar")
@@ -95,8 +109,20 @@ def _dispersion(args: argparse.Namespace) -> int:
     args.out.mkdir(parents=True, exist_ok=True)
     figure = args.out / "touchdown.png"
     plot_cases(cases, figure)
-    table = Table(title=f"touchdown dispersion, {args.vehicles} vehicles per case, from {args.start_height_m:g} m")
-    for col in ("σ m/s", "down", "r p50 m", "r p95 m", "r max m", "≤1 m", "sink m/s", "bounce max m", "veh-steps/s"):
+    table = Table(
+        title=f"touchdown dispersion, {args.vehicles} vehicles per case, from {args.start_height_m:g} m"
+    )
+    for col in (
+        "σ m/s",
+        "down",
+        "r p50 m",
+        "r p95 m",
+        "r max m",
+        "≤1 m",
+        "sink m/s",
+        "bounce max m",
+        "veh-steps/s",
+    ):
         table.add_column(col, justify="right")
     fmt = lambda v, spec=".2f": "-" if v is None else format(v, spec)  # noqa: E731
     for c in cases:

@@ -96,7 +96,6 @@ class LimitsConfig(FrozenConfig):
     )
     yaw_rate_max_rad_s: float = Field(0.5, gt=0.0, le=3.0, description="largest yaw-rate command, rad/s")
 
-
     @model_validator(mode="after")
     def _check_tilt(self) -> LimitsConfig:
         # The tilt limit is enforced through the acceleration limit of the velocity demand.

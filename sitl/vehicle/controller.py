@@ -33,7 +33,9 @@ from sitl.vehicle.trim import N_INPUT, N_ROTOR, linearise, solve_trims
 N_INTEG = 4  # integrators: heading-frame velocity (3), heading
 G_M_S2 = 9.80665
 TILT_FF_FADE_SPEED_M_S = 15.0  # the tilt feed-forward fades to zero at this forward speed
-TILT_FF_GAIN = 0.5  # share of the demanded acceleration fed forward (1.0 overshoots 34%: the LQR adds its own)
+TILT_FF_GAIN = (
+    0.5  # share of the demanded acceleration fed forward (1.0 overshoots 34%: the LQR adds its own)
+)
 
 
 class Reference(NamedTuple):
@@ -260,7 +262,12 @@ def control_features(
     omega = x.omega_body_rad_s
     rate_err = jnp.stack([omega[0], omega[1], omega[2] - yaw_rate_ff])
     dx = jnp.concatenate(
-        [v_err, rate_err, jnp.stack([roll - att_trim[0] - roll_ff, pitch - att_trim[1] - pitch_ff, yaw_err]), cs.integ]
+        [
+            v_err,
+            rate_err,
+            jnp.stack([roll - att_trim[0] - roll_ff, pitch - att_trim[1] - pitch_ff, yaw_err]),
+            cs.integ,
+        ]
     )
     integ = jnp.clip(cs.integ + dt * jnp.concatenate([v_err, yaw_err[None]]), -integ_limit, integ_limit)
     return ControlFeatures(dx, w_fwd, w_down, on), ControllerState(jnp.where(on, integ, 0.0), v_cmd)
@@ -270,6 +277,6 @@ def command(gains: Gains, f: ControlFeatures) -> ActuatorCommand:
     """The scheduled actuator command of ``f`` (zero with the motors off)."""
     u = _scheduled_command(gains, f.w_fwd, f.w_down, f.dx)
     return ActuatorCommand(
-        rotor_rad_s=jnp.where(f.motors_on, u[:N_ROTOR], 0.0), surface_rad=jnp.where(f.motors_on, u[N_ROTOR:], 0.0)
+        rotor_rad_s=jnp.where(f.motors_on, u[:N_ROTOR], 0.0),
+        surface_rad=jnp.where(f.motors_on, u[N_ROTOR:], 0.0),
     )
-

@@ -59,7 +59,14 @@ def rigid_body_rates(p: VehicleParams, x: VehicleState, force_b, moment_b):
 
 def _loads(p: VehicleParams, x: VehicleState, wind_ned):
     return total_loads(
-        p, x.pos_ned_m, x.vel_body_m_s, x.quat_wxyz, x.omega_body_rad_s, x.rotor_rad_s, x.surface_rad, wind_ned
+        p,
+        x.pos_ned_m,
+        x.vel_body_m_s,
+        x.quat_wxyz,
+        x.omega_body_rad_s,
+        x.rotor_rad_s,
+        x.surface_rad,
+        wind_ned,
     )
 
 

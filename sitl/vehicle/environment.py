@@ -34,7 +34,9 @@ def dryden_scales(p: VehicleParams, height_m):
     l_u = jnp.maximum(h_ft / denom**1.2 * FT_M, p.turb_min_length_m)
     sigma_w = p.turb_sigma_m_s
     sigma_u = sigma_w / denom**0.4
-    return jnp.stack([l_u, l_u, l_w]), jnp.stack([sigma_u, sigma_u, jnp.broadcast_to(sigma_w, jnp.shape(l_u))])
+    return jnp.stack([l_u, l_u, l_w]), jnp.stack(
+        [sigma_u, sigma_u, jnp.broadcast_to(sigma_w, jnp.shape(l_u))]
+    )
 
 
 def _gust_noise(key, batch: tuple[int, ...]):
@@ -53,7 +55,9 @@ def advance_wind(p: VehicleParams, ws: WindState, height_m, airspeed_m_s, dt: fl
     """Step the gusts by ``dt``; returns (new state, total wind NED in m/s). Shapes follow ``height_m``
     (a scalar for one vehicle, (n,) for a batch-last batch: the wind is then (3, n))."""
     batch = jnp.shape(height_m)
-    steady = jnp.broadcast_to(jnp.reshape(jnp.asarray(p.wind_steady_ned, jnp.float32), (3,) + (1,) * len(batch)), (3, *batch))
+    steady = jnp.broadcast_to(
+        jnp.reshape(jnp.asarray(p.wind_steady_ned, jnp.float32), (3,) + (1,) * len(batch)), (3, *batch)
+    )
     if p.turb_sigma_m_s == 0.0:
         return ws, steady
     length, sigma = dryden_scales(p, height_m)

@@ -67,9 +67,7 @@ def mat_t_vec(m, v):
 
 def cross(a, b):
     """Cross product of (3, *batch) vectors."""
-    return jnp.stack(
-        [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
-    )
+    return jnp.stack([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
 
 
 def quat_to_dcm(q: jnp.ndarray) -> jnp.ndarray:

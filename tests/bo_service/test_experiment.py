@@ -282,7 +282,9 @@ def test_landing_protocol_through_the_ground_station_stub(tmp_path, monkeypatch,
     # ship: the best evaluation retrained (one more train call), installed with its provenance
     shipped = tmp_path / "models" / "robust.pt"
     n_calls = len(calls.read_text().splitlines())
-    assert main(["ship", "--out", str(out), "--to", str(tmp_path / "robust.onnx")]) == 2  # not a checkpoint path
+    assert (
+        main(["ship", "--out", str(out), "--to", str(tmp_path / "robust.onnx")]) == 2
+    )  # not a checkpoint path
     assert main(["ship", "--out", str(out), "--to", str(shipped)]) == 0
     again = [json.loads(line) for line in calls.read_text().splitlines()][n_calls:]
     assert [a[0] for a in again] == ["train"] and flag(again[0], "--seed") == "9"
@@ -354,7 +356,6 @@ def test_tiny_real_protocol_and_reproduce(tmp_path, monkeypatch, capsys):
     """The real train and campaign (SITL + companion as processes), one trial per campaign from 8-10 m:
     the plumbing of every phase, the probe, the paired seeds, and reproduce against a real record."""
     import subprocess
-
 
     data = tmp_path / "data"
     gen = [

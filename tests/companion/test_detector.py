@@ -124,12 +124,17 @@ def test_low_light_lift_lets_the_day_model_find_the_pad_at_night(detector):
     for pos in ([5.0, -3.0, -30.0], [2.0, 2.0, -40.0], [0.0, 0.0, -50.0], [3.0, -2.0, -35.0]):
         frame = cam.render(np.array(pos), euler_to_quat(0.0, 0.0, 0.3), np.zeros(3), np.zeros(3), 0.0)
         for name, d in (("lift", detector), ("off", detector.with_config(low_light_below=0.0))):
-            ious = [box_iou_np(np.array(x.box_xyxy_px), np.array(frame.pad_box_px))[0, 0] for x in d.detect(frame.image_bgr)]
+            ious = [
+                box_iou_np(np.array(x.box_xyxy_px), np.array(frame.pad_box_px))[0, 0]
+                for x in d.detect(frame.image_bgr)
+            ]
             found[name] += max(ious, default=0.0) >= 0.4
     assert found["off"] == 0 and found["lift"] >= 3, found
 
 
-def test_onnx_runtime_of_a_checkpoint_is_exported_once_and_matches_torch(tmp_path, monkeypatch, detector, tiles):
+def test_onnx_runtime_of_a_checkpoint_is_exported_once_and_matches_torch(
+    tmp_path, monkeypatch, detector, tiles
+):
     """``runtime="onnx"`` on a .pt: exported into the cache under the file's sha256 (once: a second load
     reuses the file), run by onnxruntime with the companion's thread count, same detections as torch."""
     from companion.perception.onnx_runtime import OnnxDetector

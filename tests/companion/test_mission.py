@@ -114,8 +114,13 @@ def test_target_lost_holds_then_climbs_to_reacquire():
 
 
 def test_search_from_the_top_of_the_box_descends_to_the_search_height_and_holds():
-    m = mission({"max_descent_speed_m_s": 2.0}, auto_land=True, acquire_hold_s=2.0, search_height_m=60.0,
-                search_speed_m_s=1.5)
+    m = mission(
+        {"max_descent_speed_m_s": 2.0},
+        auto_land=True,
+        acquire_hold_s=2.0,
+        search_height_m=60.0,
+        search_speed_m_s=1.5,
+    )
     pos = np.array([9.0, -3.0, -119.0])
     m.step(view(0.0, pos), NOTHING, 0.1)
     m.step(view(0.1, pos), NOTHING, 0.1)

@@ -18,8 +18,12 @@ def test_the_pad_passes_at_every_height_and_a_car_or_the_whole_frame_does_not():
         assert ground_side_m(box_of(20.0, h), h, F) == pytest.approx(20.0)
         assert size_plausible(box_of(20.0, h), h, F, 20.0, 2.0)
         assert size_plausible(box_of(12.0, h), h, F, 20.0, 2.0)  # the circle marking inside the square
-        assert not size_plausible(box_of(6.5, h), h, F, 20.0, 2.0)  # a van on the road (campaign day, seed 1000003)
-    assert not size_plausible((0.0, 0.0, 448.0, 448.0), 30.0, F, 20.0, 2.0)  # the whole frame from 30 m is 60 m
+        assert not size_plausible(
+            box_of(6.5, h), h, F, 20.0, 2.0
+        )  # a van on the road (campaign day, seed 1000003)
+    assert not size_plausible(
+        (0.0, 0.0, 448.0, 448.0), 30.0, F, 20.0, 2.0
+    )  # the whole frame from 30 m is 60 m
 
 
 def test_a_pad_cut_by_the_image_edge_is_measured_by_its_longer_side():

@@ -27,15 +27,34 @@ pytestmark = pytest.mark.e2e
 ROOT = Path(__file__).resolve().parents[2]
 MODEL = ROOT / "models" / "helipad.pt"
 NEAR = [
-    "start.half_range_xy_m=2.0", "start.height_min_m=5.0", "start.height_max_m=6.0",
-    "trial.timeout_sim_s=20", "trial.hung_wall_s=30", "probe.duration_sim_s=0.5",
+    "start.half_range_xy_m=2.0",
+    "start.height_min_m=5.0",
+    "start.height_max_m=6.0",
+    "trial.timeout_sim_s=20",
+    "trial.hung_wall_s=30",
+    "probe.duration_sim_s=0.5",
 ]
 
 
 def _cmd(out: Path, trials: int, workers: int, extra: list[str] = ()) -> list[str]:
     cmd = [
-        sys.executable, "-m", "groundstation", "campaign", "--trials", str(trials), "--condition", "day",
-        "--seed", "3", "--model", str(MODEL), "--workers", str(workers), "--out", str(out), "--no-progress",
+        sys.executable,
+        "-m",
+        "groundstation",
+        "campaign",
+        "--trials",
+        str(trials),
+        "--condition",
+        "day",
+        "--seed",
+        "3",
+        "--model",
+        str(MODEL),
+        "--workers",
+        str(workers),
+        "--out",
+        str(out),
+        "--no-progress",
     ]
     for kv in [*NEAR, *extra]:
         cmd += ["--set", kv]
@@ -53,8 +72,15 @@ class Campaign:
     """A ground-station campaign subprocess that is always cleaned up."""
 
     def __init__(self, cmd: list[str], env: dict[str, str] | None = None):
-        self.proc = subprocess.Popen(cmd, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
-                                     start_new_session=True, env=env)
+        self.proc = subprocess.Popen(
+            cmd,
+            cwd=ROOT,
+            stdout=subprocess.PIPE,
+            stderr=subprocess.STDOUT,
+            text=True,
+            start_new_session=True,
+            env=env,
+        )
         self.pids_seen: dict[int, list[str]] = {}  # pid -> its command line, to never kill a reused pid
 
     def descendants(self) -> list[int]:
@@ -111,13 +137,17 @@ def test_two_trial_campaign_end_to_end(tmp_path):
         inside = r["final_error_xy_m"] <= 4.0 and abs(r["final_error_z_m"]) <= 1.0
         assert r["success"] == inside
         assert r["duration_s"] > 5.0 and (r["outcome"] == "landed" or r["duration_s"] == 20.0)
-        assert r["outcome"] != "landed" or (0.0 < r["touchdown_speed_m_s"] < 3.0 and abs(r["final_error_z_m"]) < 0.3)
+        assert r["outcome"] != "landed" or (
+            0.0 < r["touchdown_speed_m_s"] < 3.0 and abs(r["final_error_z_m"]) < 0.3
+        )
         start = r["start_ned_m"]
         assert max(abs(start[0]), abs(start[1])) <= 2.0 and -6.0 <= start[2] <= -5.0
     assert rep["success_rate"] == sum(r["success"] for r in rep["trials"]) / 2
     assert rep["sim_time_s"] == sum(r["duration_s"] for r in rep["trials"]) and rep["speedup"] > 0.1
     probe = rep["extreme_start_confidence"]
-    assert probe["start_ned_m"] == [40.0, 40.0, -120.0] and probe["n_status"] > 0 and 0.0 <= probe["max"] <= 1.0
+    assert (
+        probe["start_ned_m"] == [40.0, 40.0, -120.0] and probe["n_status"] > 0 and 0.0 <= probe["max"] <= 1.0
+    )
     for name in rep["plots"].values():
         assert (tmp_path / name).stat().st_size > 10_000
     csv = (tmp_path / rep["trials"][0]["truth_csv"]).read_text().splitlines()
@@ -134,8 +164,10 @@ def _wait_phase(zenoh_port: int, phases: set[str], timeout_s: float) -> str | No
     keys = Keys.for_instance(0)
     seen: list[str] = []
     with connect_peer(f"tcp/127.0.0.1:{zenoh_port}") as s:
-        sub = s.declare_subscriber(keys.companion_status, lambda smp: seen.append(
-            CompanionStatus.decode(smp.payload.to_bytes()).phase.value))
+        sub = s.declare_subscriber(
+            keys.companion_status,
+            lambda smp: seen.append(CompanionStatus.decode(smp.payload.to_bytes()).phase.value),
+        )
         deadline = time.monotonic() + timeout_s
         while time.monotonic() < deadline:
             if seen and seen[-1] in phases:

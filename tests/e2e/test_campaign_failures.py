@@ -10,10 +10,27 @@ ROOT = Path(__file__).resolve().parents[2]
 
 def test_sitl_that_cannot_start_fails_each_trial_with_its_reason(tmp_path):
     cmd = [
-        sys.executable, "-m", "groundstation", "campaign", "--trials", "2", "--seed", "1", "--no-progress",
-        "--model", str(ROOT / "models" / "helipad.pt"), "--out", str(tmp_path), "--workers", "1",
-        "--set", 'processes.extra_sitl_args=["--no-such-flag"]', "--set", "processes.start_retries=1",
-        "--set", "probe.enabled=false",
+        sys.executable,
+        "-m",
+        "groundstation",
+        "campaign",
+        "--trials",
+        "2",
+        "--seed",
+        "1",
+        "--no-progress",
+        "--model",
+        str(ROOT / "models" / "helipad.pt"),
+        "--out",
+        str(tmp_path),
+        "--workers",
+        "1",
+        "--set",
+        'processes.extra_sitl_args=["--no-such-flag"]',
+        "--set",
+        "processes.start_retries=1",
+        "--set",
+        "probe.enabled=false",
     ]
     proc = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=120)
     assert proc.returncode == 3, proc.stderr[-2000:]  # no trial could be flown: an infrastructure failure

@@ -47,7 +47,9 @@ class RayNode:
             if p not in taken and p not in ports and p not in _RESERVED:
                 ports.append(p)
         lo = _free_port()
-        while any(lo <= p <= lo + 40 for p in [*ports, *taken, *_RESERVED]):  # the workers' range: clear of them
+        while any(
+            lo <= p <= lo + 40 for p in [*ports, *taken, *_RESERVED]
+        ):  # the workers' range: clear of them
             lo = _free_port()
         _RESERVED.update([*ports, *range(lo, lo + 41)])  # the next node's ports stay clear of this one's
         argv = [
@@ -89,7 +91,11 @@ def _wait_nodes(address: str, n: int, timeout_s: float) -> None:
         f"sys.exit(0 if sum(x['Alive'] for x in ray.nodes()) >= {n} else 1)\n"
     )
     r = subprocess.run(
-        [str(RAY.parent / "python"), "-c", code], capture_output=True, text=True, timeout=timeout_s + 60, env=RAY_ENV
+        [str(RAY.parent / "python"), "-c", code],
+        capture_output=True,
+        text=True,
+        timeout=timeout_s + 60,
+        env=RAY_ENV,
     )
     assert r.returncode == 0, f"the Ray cluster did not reach {n} nodes: {r.stderr[-2000:]}"
 
@@ -100,12 +106,27 @@ def test_ray_executor_on_two_nodes_equals_the_local_campaign(tmp_path):
     gcs_port = _free_port()
     nodes: list[RayNode] = []
     try:
-        nodes.append(RayNode(temp_dir, tmp_path / "head.log", ["--head", "--port", str(gcs_port), "--include-dashboard", "false"]))
+        nodes.append(
+            RayNode(
+                temp_dir,
+                tmp_path / "head.log",
+                ["--head", "--port", str(gcs_port), "--include-dashboard", "false"],
+            )
+        )
         address = f"127.0.0.1:{gcs_port}"
         _wait_nodes(address, 1, 90)
         nodes.append(RayNode(temp_dir, tmp_path / "node2.log", ["--address", address]))
         _wait_nodes(address, 2, 90)
-        c = Campaign([*_cmd(tmp_path / "ray", trials=2, workers=2, extra=extra), "--executor", "ray", "--address", address], env=RAY_ENV)
+        c = Campaign(
+            [
+                *_cmd(tmp_path / "ray", trials=2, workers=2, extra=extra),
+                "--executor",
+                "ray",
+                "--address",
+                address,
+            ],
+            env=RAY_ENV,
+        )
         try:
             rc, out = c.wait(timeout_s=420)
         finally:

@@ -64,10 +64,12 @@ def test_sigkilled_campaign_resumes_to_the_uninterrupted_result(tmp_path):
     # the same folder with settings that change results is refused before anything starts
     bad = subprocess.run(
         [*_cmd(out_dir, trials=2, workers=1, extra=[*extra, "trial.timeout_sim_s=21"]), "--resume"],
-        cwd=ROOT, capture_output=True, text=True, timeout=60,
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=60,
     )
     assert bad.returncode == 2, bad.stderr
     lines = bad.stderr.strip().splitlines()
     assert len(lines) == 1 and "--resume" in lines[0] and "other settings" in lines[0], bad.stderr
     assert json.loads(report.read_text()) == got  # nothing written
-

@@ -48,7 +48,11 @@ ROOT = Path(__file__).resolve().parents[2]
 MODEL = Path(os.environ.get("COMPANION_E2E_MODEL", ROOT / "models" / "helipad.pt"))
 GEAR_HEIGHT_M = yaml.safe_load((ROOT / "configs" / "vehicle.yaml").read_text())["gear"]["height_m"]
 START_NED = (8.0, 0.0, -30.0)
-HIGH_START_NED = (8.0, 0.0, -45.0)  # above mission.final_handover_height_m (30 m): the descent starts camera-guided
+HIGH_START_NED = (
+    8.0,
+    0.0,
+    -45.0,
+)  # above mission.final_handover_height_m (30 m): the descent starts camera-guided
 KEYS = Keys.for_instance(0)
 
 

@@ -15,9 +15,28 @@ from test_campaign_e2e import MODEL, ROOT, Campaign, _cmd, _cmdline, _wait_phase
 def test_launch_lands_once_and_writes_its_report_and_plot(tmp_path):
     report = tmp_path / "launch.json"
     cmd = [
-        sys.executable, "-m", "groundstation", "launch", "--clock", "lockstep", "--condition", "day",
-        "--start-ned", "8", "0", "-30", "--seed", "1", "--model", str(MODEL), "--out", str(tmp_path),
-        "--report", str(report), "--set", "trial.timeout_sim_s=120",
+        sys.executable,
+        "-m",
+        "groundstation",
+        "launch",
+        "--clock",
+        "lockstep",
+        "--condition",
+        "day",
+        "--start-ned",
+        "8",
+        "0",
+        "-30",
+        "--seed",
+        "1",
+        "--model",
+        str(MODEL),
+        "--out",
+        str(tmp_path),
+        "--report",
+        str(report),
+        "--set",
+        "trial.timeout_sim_s=120",
     ]
     proc = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=300)
     assert proc.returncode == 0, (proc.stdout + proc.stderr)[-3000:]
@@ -34,7 +53,14 @@ def test_launch_lands_once_and_writes_its_report_and_plot(tmp_path):
 
 
 def test_a_hung_companion_fails_its_trial_as_hung_and_the_pair_restarts(tmp_path):
-    c = Campaign(_cmd(tmp_path, trials=2, workers=1, extra=["probe.enabled=false", "trial.hung_wall_s=8", "trial.infra_retries=0"]))
+    c = Campaign(
+        _cmd(
+            tmp_path,
+            trials=2,
+            workers=1,
+            extra=["probe.enabled=false", "trial.hung_wall_s=8", "trial.infra_retries=0"],
+        )
+    )
     report = tmp_path / "report.json"
     stopped = None
     try:

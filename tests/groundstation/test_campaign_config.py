@@ -21,9 +21,12 @@ def test_shipped_campaign_config_is_the_paper_setup():
 
 def test_lockstep_overrides_are_valid_fields_of_the_children(tmp_path):
     pc = load_campaign_config().processes
-    comp = derived_config(None, REPO_ROOT / "configs" / "companion.yaml", pc.lockstep_companion_overrides,
-                          tmp_path / "c.yaml")
-    sitl = derived_config(None, REPO_ROOT / "configs" / "sitl.yaml", pc.lockstep_sitl_overrides, tmp_path / "s.yaml")
+    comp = derived_config(
+        None, REPO_ROOT / "configs" / "companion.yaml", pc.lockstep_companion_overrides, tmp_path / "c.yaml"
+    )
+    sitl = derived_config(
+        None, REPO_ROOT / "configs" / "sitl.yaml", pc.lockstep_sitl_overrides, tmp_path / "s.yaml"
+    )
     c = load_companion_config(Path(comp))
     assert c.camera.stale_after_s == pc.lockstep_companion_overrides["camera.stale_after_s"]
     assert c.link.pose_wait_s == pc.lockstep_companion_overrides["link.pose_wait_s"]
@@ -32,9 +35,14 @@ def test_lockstep_overrides_are_valid_fields_of_the_children(tmp_path):
     # everything else is the child's own config, untouched
     base = load_companion_config(REPO_ROOT / "configs" / "companion.yaml")
     assert c.tracker == base.tracker and c.control == base.control
-    assert derived_config("given.yaml", REPO_ROOT / "configs" / "sitl.yaml", {}, tmp_path / "n.yaml") == "given.yaml"
+    assert (
+        derived_config("given.yaml", REPO_ROOT / "configs" / "sitl.yaml", {}, tmp_path / "n.yaml")
+        == "given.yaml"
+    )
 
 
 def test_override_into_a_scalar_is_refused(tmp_path):
     with pytest.raises(ConfigError, match="not a section"):
-        derived_config(None, REPO_ROOT / "configs" / "companion.yaml", {"camera.source.x": 1}, tmp_path / "c.yaml")
+        derived_config(
+            None, REPO_ROOT / "configs" / "companion.yaml", {"camera.source.x": 1}, tmp_path / "c.yaml"
+        )

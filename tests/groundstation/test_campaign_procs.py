@@ -50,7 +50,9 @@ def test_child_ready_line_log_and_stop(tmp_path):
 
 
 def test_child_that_dies_before_ready_names_its_exit(tmp_path):
-    c = Child("companion", [PY, "-c", "import sys; print('model not found'); sys.exit(3)"], tmp_path / "c.log")
+    c = Child(
+        "companion", [PY, "-c", "import sys; print('model not found'); sys.exit(3)"], tmp_path / "c.log"
+    )
     try:
         with pytest.raises(ChildError, match=r"exited with code 3.*model not found"):
             c.wait_ready("READY", timeout_s=20)

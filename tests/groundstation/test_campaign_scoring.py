@@ -80,8 +80,16 @@ def test_wilson_interval_known_values():
 
 
 def _truth(t, pos, vel=(0.0, 0.0, 0.0), landed=False, armed=True, quat=(1.0, 0.0, 0.0, 0.0)):
-    return SimTruth(t_s=t, pos_ned_m=pos, vel_ned_m_s=vel, quat_wxyz=quat, landed=landed, armed=armed,
-                    mode="offboard", pad_ned_m=PAD)
+    return SimTruth(
+        t_s=t,
+        pos_ned_m=pos,
+        vel_ned_m_s=vel,
+        quat_wxyz=quat,
+        landed=landed,
+        armed=armed,
+        mode="offboard",
+        pad_ned_m=PAD,
+    )
 
 
 def _descent(v_down, dt=0.05, h0=5.0, x=1.0):
@@ -126,11 +134,25 @@ def test_monitor_tilt_is_a_crash_and_timeout_is_exact():
 
 
 def _result(i, ok, err, csv=None):
-    return TrialResult(index=i, sim_seed=i, start_ned_m=(1.0, 2.0, -30.0), yaw_deg=0.0,
-                       outcome="landed" if ok else "timeout", success=ok, reason=None if ok else "slow",
-                       final_pos_ned_m=(err, 0.0, 0.0), final_error_xy_m=err, final_error_z_m=0.0,
-                       touchdown_speed_m_s=0.5, max_tilt_deg=3.0, duration_s=40.0, wall_time_s=5.0,
-                       worker=0, truth_csv=csv, tlog=None)
+    return TrialResult(
+        index=i,
+        sim_seed=i,
+        start_ned_m=(1.0, 2.0, -30.0),
+        yaw_deg=0.0,
+        outcome="landed" if ok else "timeout",
+        success=ok,
+        reason=None if ok else "slow",
+        final_pos_ned_m=(err, 0.0, 0.0),
+        final_error_xy_m=err,
+        final_error_z_m=0.0,
+        touchdown_speed_m_s=0.5,
+        max_tilt_deg=3.0,
+        duration_s=40.0,
+        wall_time_s=5.0,
+        worker=0,
+        truth_csv=csv,
+        tlog=None,
+    )
 
 
 def test_report_schema_stats_and_plots(tmp_path):

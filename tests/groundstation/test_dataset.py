@@ -12,8 +12,20 @@ from groundstation.dataset import yolo
 from groundstation.dataset.helipadcat import import_helipadcat
 from groundstation.dataset.synth import generate_dataset, generate_tile
 
-CSV_COLUMNS = ["Helipad_number", "FAA_index", "latitude", "longitude", "zoom", "groundtruth", "category",
-               "minX", "minY", "maxX", "maxY", "url"]
+CSV_COLUMNS = [
+    "Helipad_number",
+    "FAA_index",
+    "latitude",
+    "longitude",
+    "zoom",
+    "groundtruth",
+    "category",
+    "minX",
+    "minY",
+    "maxX",
+    "maxY",
+    "url",
+]
 
 
 def test_corner_yolo_corner_round_trip_is_exact():
@@ -63,7 +75,9 @@ def test_helipadcat_import_keeps_negatives_and_reports_bad_rows(tmp_path):
         _write_png(tmp_path / "img" / f"Folder_{n // 100:03d}" / f"Helipad_{n:05d}.png")
     report = import_helipadcat(csv_path, tmp_path / "img", tmp_path / "out", seed=0)
     reasons = " ".join(r["reason"] for r in report["unusable"])
-    assert "inverted" in reasons and "unparseable" in reasons and "not found" in reasons and "outside" in reasons
+    assert (
+        "inverted" in reasons and "unparseable" in reasons and "not found" in reasons and "outside" in reasons
+    )
     assert report["n_images"] == 4  # 1, 2, 3 (its only box dropped: a negative now), 6 (likewise)
     assert report["n_boxes"] == 2 and report["n_positive"] == 1
     labels = {p.stem: p for p in (tmp_path / "out" / "labels").rglob("*.txt")}

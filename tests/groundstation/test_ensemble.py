@@ -20,13 +20,30 @@ def test_subsets_are_disjoint_cover_everything_and_are_seeded():
 def test_ensemble_command_trains_members_on_k_minus_one_subsets(tmp_path):
     generate_dataset(tmp_path / "ds", 14, seed=8, progress=False)
     report_path = tmp_path / "ens.json"
-    rc = main(["--data", str(tmp_path / "ds"), "--k", "3", "--out", str(tmp_path / "ens"), "--epochs", "1",
-               "--input-size", "64", "--report", str(report_path), "--no-progress"])
+    rc = main(
+        [
+            "--data",
+            str(tmp_path / "ds"),
+            "--k",
+            "3",
+            "--out",
+            str(tmp_path / "ens"),
+            "--epochs",
+            "1",
+            "--input-size",
+            "64",
+            "--report",
+            str(report_path),
+            "--no-progress",
+        ]
+    )
     assert rc == 0
     report = json.loads(report_path.read_text())
     members = report["members"]
     assert len(members) == 3 and len({m["weights_sha256"] for m in members}) == 3
-    member_reports = [json.loads((tmp_path / "ens" / f"member_{j}.report.json").read_text()) for j in range(3)]
+    member_reports = [
+        json.loads((tmp_path / "ens" / f"member_{j}.report.json").read_text()) for j in range(3)
+    ]
     assert all(r["n_train"] in (7, 8) and r["n_val"] == 3 for r in member_reports)  # 2 of 3 subsets of 11
     ens = load_detector(tmp_path / "ens", {"conf_threshold": 0.0})
     assert isinstance(ens, EnsembleDetector) and len(ens.members) == 3

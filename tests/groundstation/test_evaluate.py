@@ -15,7 +15,11 @@ def _shifted(dx: float) -> np.ndarray:
 
 
 def test_perfect_detections_score_one():
-    gts = [np.array([[10.0, 10.0, 50.0, 60.0]]), np.zeros((0, 4)), np.array([[0.0, 0.0, 30.0, 30.0], [60, 60, 90, 95]])]
+    gts = [
+        np.array([[10.0, 10.0, 50.0, 60.0]]),
+        np.zeros((0, 4)),
+        np.array([[0.0, 0.0, 30.0, 30.0], [60, 60, 90, 95]]),
+    ]
     dets = [(g.copy(), np.full(len(g), 0.9)) for g in gts]
     assert coco_map(gts, dets) == pytest.approx((1.0, 1.0))
     assert precision_recall(gts, dets, 0.25) == (1.0, 1.0)
@@ -57,7 +61,9 @@ def test_evaluate_command_on_shipped_model(tmp_path):
 
     generate_dataset(tmp_path / "ds", 10, seed=3, progress=False)
     report = tmp_path / "eval.json"
-    assert main(["--model", "models/helipad.pt", "--data", str(tmp_path / "ds"), "--report", str(report)]) == 0
+    assert (
+        main(["--model", "models/helipad.pt", "--data", str(tmp_path / "ds"), "--report", str(report)]) == 0
+    )
     r = json.loads(report.read_text())
     assert r["n_images"] == 2 and set(r) >= {"map50", "map50_95", "precision", "recall"}
     assert all(0.0 <= r[k] <= 1.0 for k in ("map50", "map50_95", "precision", "recall"))

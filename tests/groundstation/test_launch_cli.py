@@ -33,6 +33,8 @@ def test_bad_config_values_name_the_field(tmp_path, capsys):
 
 
 def test_dispatcher_lists_the_commands():
-    out = subprocess.run([sys.executable, "-m", "groundstation", "--help"], capture_output=True, text=True, check=True)
+    out = subprocess.run(
+        [sys.executable, "-m", "groundstation", "--help"], capture_output=True, text=True, check=True
+    )
     for name in ("launch", "campaign", "demo"):
         assert name in out.stdout

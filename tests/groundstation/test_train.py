@@ -48,11 +48,16 @@ def test_brightness_scales_hsv_value_and_keeps_hue_and_saturation():
 
     img = np.clip(_image(2) // 2 + 20, 0, 255).astype(np.uint8)  # V <= 147: a 1.5 gain never clips
     brighter = apply_value_gain(img, 1.5)
-    hsv0, hsv1 = cv2.cvtColor(img, cv2.COLOR_BGR2HSV).astype(int), cv2.cvtColor(brighter, cv2.COLOR_BGR2HSV).astype(int)
+    hsv0, hsv1 = (
+        cv2.cvtColor(img, cv2.COLOR_BGR2HSV).astype(int),
+        cv2.cvtColor(brighter, cv2.COLOR_BGR2HSV).astype(int),
+    )
     np.testing.assert_allclose(hsv1[..., 2], hsv0[..., 2] * 1.5, atol=1.0)
     assert np.abs(hsv1[..., 1] - hsv0[..., 1]).max() <= 8  # 8-bit rounding of R, G, B only
-    gains = [float(random_brightness(np.full((4, 4, 3), 100, np.uint8), 0.3, sample_rng(3, 0, i)).mean()) / 100
-             for i in range(200)]
+    gains = [
+        float(random_brightness(np.full((4, 4, 3), 100, np.uint8), 0.3, sample_rng(3, 0, i)).mean()) / 100
+        for i in range(200)
+    ]
     assert 0.69 <= min(gains) < 0.75 and 1.25 < max(gains) <= 1.31
     with pytest.raises(ValueError, match="brightness"):
         augment(img, np.zeros((0, 4)), 0.5, 1.5, sample_rng(0, 0, 0))
@@ -67,8 +72,16 @@ def tiny_data(tmp_path_factory):
 
 def _short(tiny_data, seed, scale=0.5, sensor=None):
     tcfg = TrainConfig(epochs=2, batch_size=4, eval_every_epochs=2)
-    res = train(*tiny_data, scale=scale, brightness=0.4, seed=seed, tcfg=tcfg, dcfg=TINY, progress=False,
-                sensor=sensor)
+    res = train(
+        *tiny_data,
+        scale=scale,
+        brightness=0.4,
+        seed=seed,
+        tcfg=tcfg,
+        dcfg=TINY,
+        progress=False,
+        sensor=sensor,
+    )
     from companion.perception import weights_sha256
 
     return weights_sha256(res.model.state_dict())
@@ -94,8 +107,29 @@ def test_short_training_learns_and_writes_report_curves_and_checkpoint(tmp_path)
 
     generate_dataset(tmp_path / "ds", 200, seed=11, progress=False)
     report_path = tmp_path / "report.json"
-    rc = main(["--data", str(tmp_path / "ds"), "--scale", "0.3", "--brightness", "0.3", "--seed", "0", "--epochs", "8",
-               "--batch-size", "8", "--input-size", "128", "--out", str(tmp_path / "run"), "--report", str(report_path), "--no-progress"])
+    rc = main(
+        [
+            "--data",
+            str(tmp_path / "ds"),
+            "--scale",
+            "0.3",
+            "--brightness",
+            "0.3",
+            "--seed",
+            "0",
+            "--epochs",
+            "8",
+            "--batch-size",
+            "8",
+            "--input-size",
+            "128",
+            "--out",
+            str(tmp_path / "run"),
+            "--report",
+            str(report_path),
+            "--no-progress",
+        ]
+    )
     assert rc == 0
     r = json.loads(report_path.read_text())
     assert r["map50"] >= 0.5, f"mAP50 {r['map50']:.3f} after a short training"

@@ -31,7 +31,9 @@ def test_keys_and_ports_follow_instance():
 
 
 def test_camera_header_roundtrip_and_errors():
-    h = CameraHeader(seq=3, stamp_us=100000, width=448, height=448, encoding="jpeg", fx=224.0, fy=224.0, cx=224.0, cy=224.0)
+    h = CameraHeader(
+        seq=3, stamp_us=100000, width=448, height=448, encoding="jpeg", fx=224.0, fy=224.0, cx=224.0, cy=224.0
+    )
     assert CameraHeader.decode(h.encode()) == h
     with pytest.raises(MessageError, match="'width'"):
         CameraHeader.decode(h.encode().replace(b'"width":448', b'"width":-1'))
@@ -56,7 +58,9 @@ def test_frame_ack_roundtrip_and_match():
 
 
 def test_sim_control_roundtrip_and_errors():
-    r = SimControlRequest(op=SimOp.RESET, start_ned_m=(1.0, 2.0, -30.0), yaw_deg=10.0, condition="night", seed=3)
+    r = SimControlRequest(
+        op=SimOp.RESET, start_ned_m=(1.0, 2.0, -30.0), yaw_deg=10.0, condition="night", seed=3
+    )
     assert SimControlRequest.decode(r.encode()) == r
     with pytest.raises(MessageError, match="unknown op"):
         SimControlRequest.decode(b'{"op": "explode"}')
@@ -71,11 +75,29 @@ def test_sim_control_roundtrip_and_errors():
 
 
 def test_truth_and_status_roundtrip():
-    t = SimTruth(t_s=1.0, pos_ned_m=(1, 2, -3), vel_ned_m_s=(0, 0, 0), quat_wxyz=(1, 0, 0, 0), landed=False,
-                 armed=True, mode="OFFBOARD", pad_ned_m=(0, 0, 0), pad_box_px=(1, 2, 3, 4), frame_seq=7, condition="day")
+    t = SimTruth(
+        t_s=1.0,
+        pos_ned_m=(1, 2, -3),
+        vel_ned_m_s=(0, 0, 0),
+        quat_wxyz=(1, 0, 0, 0),
+        landed=False,
+        armed=True,
+        mode="OFFBOARD",
+        pad_ned_m=(0, 0, 0),
+        pad_box_px=(1, 2, 3, 4),
+        frame_seq=7,
+        condition="day",
+    )
     assert SimTruth.decode(t.encode()) == t
-    s = CompanionStatus(stamp_us=10, phase=CompanionPhase.TRACK, track_id=1, track_box_px=(1, 2, 3, 4),
-                        confidence=0.9, error_ned_m=(1, 0, 2), cmd_vel_ned_m_s=(0.5, 0, 0.3))
+    s = CompanionStatus(
+        stamp_us=10,
+        phase=CompanionPhase.TRACK,
+        track_id=1,
+        track_box_px=(1, 2, 3, 4),
+        confidence=0.9,
+        error_ned_m=(1, 0, 2),
+        cmd_vel_ned_m_s=(0.5, 0, 0.3),
+    )
     assert CompanionStatus.decode(s.encode()) == s
     assert CompanionCommand.decode(CompanionCommand(CompanionOp.LAND).encode()).op is CompanionOp.LAND
     with pytest.raises(MessageError):

@@ -45,7 +45,9 @@ def test_a_connecting_peer_receives_what_the_listening_peer_publishes():
     endpoint = f"tcp/127.0.0.1:{_free_port()}"
     got, done = [], threading.Event()
     with open_peer(listen=[endpoint]) as server, connect_peer(endpoint) as client:
-        client.declare_subscriber("test/zenoh_session", lambda s: (got.append(s.payload.to_bytes()), done.set()))
+        client.declare_subscriber(
+            "test/zenoh_session", lambda s: (got.append(s.payload.to_bytes()), done.set())
+        )
         pub = server.declare_publisher("test/zenoh_session")
         for _ in range(50):  # the subscription reaches the server a little after the connection
             pub.put(b"hello")

@@ -124,7 +124,9 @@ def test_busy_port_is_one_clear_error():
                       "--gcs-port", str(free_port()))  # fmt: skip
     assert r.returncode == 2  # refused before anything is opened (docs/cli.md)
     err = r.stderr.strip().splitlines()
-    assert len(err) == 1 and err[0].startswith("python -m sitl: --zenoh-port: got") and str(port) in err[0], r.stderr
+    assert len(err) == 1 and err[0].startswith("python -m sitl: --zenoh-port: got") and str(port) in err[0], (
+        r.stderr
+    )
 
 
 def test_busy_udp_port_is_one_clear_error(tmp_path):
