@@ -18,6 +18,7 @@ from bo_service.experiment_report import evaluation_trace, side, wall_times
 from bo_service.journal import write_json_atomic
 
 PIECES_FILE = "pieces.jsonl"
+PROGRESS_PLOT = "progress.png"
 
 
 def append_piece(exp: Experiment, record: dict[str, Any]) -> None:
@@ -104,11 +105,12 @@ def render_progress(cfg: ExperimentConfig, prog: dict[str, Any]) -> str:
         b, a = camp.get("baseline", {}).get(c), camp.get("validation", {}).get(c)
         lines.append(f"| {c} | {_cell(b) if b else 'not flown'} | {_probe(b and b['probe'])} | "
                      f"{_cell(a) if a else 'not flown'} | {_probe(a and a['probe'])} |")  # fmt: skip
-    lines += ["", "## Study evaluations so far (study seed, 10 trials per condition)", ""]
+    lines += ["", f"## Study evaluations so far (study seed, {cfg.study_trials} trials per condition)", ""]
     trace = prog["study"]["trace"]
     if not trace:
         lines.append("(none yet)")
     else:
+        lines += [f"![the study so far]({PROGRESS_PLOT})", ""]
         conds = list(trace[0]["conditions"])
         lines.append("| # | source | scale | brightness | " + " | ".join(conds) + " | objective |")
         lines.append("|---" * (len(conds) + 5) + "|")
@@ -135,4 +137,9 @@ def render_progress(cfg: ExperimentConfig, prog: dict[str, Any]) -> str:
 def write_progress(exp: Experiment, cfg: ExperimentConfig) -> None:
     prog = progress_json(exp, cfg)
     write_json_atomic(exp.root / "progress.json", prog)
+    trace = prog["study"]["trace"]
+    if trace:
+        from bo_service.plots import plot_progress
+
+        plot_progress(trace, exp.root / PROGRESS_PLOT, cfg.bounds)
     (exp.root / "progress.md").write_text(render_progress(cfg, prog))

@@ -118,3 +118,30 @@ def make_plots(study: StudyStore, out: Path | None = None) -> dict[str, Any]:
     write_json_atomic(out / "summary.json", summary)
     log.info("plots written to %s", out)
     return {**summary, "table_text": table}
+
+
+def plot_progress(trace: list[dict[str, Any]], path: Path, bounds: dict[str, tuple[float, float]]) -> None:
+    """An unfinished study at a glance: where each evaluation lies in the first two variables of
+    ``bounds`` (coloured by its objective, numbered in order) and each condition's success rate per
+    evaluation."""
+    (xn, xlim), (yn, ylim) = list(bounds.items())[:2]
+    fig, (ax0, ax1) = plt.subplots(1, 2, figsize=(11, 4.5))
+    xs = [t["params"].get(xn, float("nan")) for t in trace]
+    ys = [t["params"].get(yn, float("nan")) for t in trace]
+    obj = [t["objective"] for t in trace]
+    sc = ax0.scatter(xs, ys, c=obj, cmap="viridis", vmin=0.0, vmax=1.0, s=60, edgecolors="k")
+    for t, x, y in zip(trace, xs, ys, strict=True):
+        ax0.annotate(str(t["index"]), (x, y), textcoords="offset points", xytext=(5, 5), fontsize=8)
+    ax0.set(xlim=xlim, ylim=ylim, xlabel=xn, ylabel=yn, title="evaluations (colour: objective)")
+    fig.colorbar(sc, ax=ax0, label="objective (success rate)")
+    idx = [t["index"] for t in trace]
+    for c in trace[0]["conditions"] if trace else ():
+        rates = [t["conditions"][c]["successes"] / max(t["conditions"][c]["trials"], 1) for t in trace]
+        ax1.plot(idx, rates, marker="o", label=c)
+    ax1.plot(idx, obj, color="k", lw=2.5, alpha=0.5, label="objective")
+    ax1.set(ylim=(-0.05, 1.05), xlabel="evaluation", ylabel="success rate", title="success per evaluation")
+    ax1.legend(loc="best", fontsize=8)
+    ax1.grid(alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
