@@ -16,6 +16,7 @@ import matplotlib
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402  (backend chosen first)
+from matplotlib.ticker import MaxNLocator  # noqa: E402
 
 from bo_service.analysis import best_record, comparison_table, format_table, posterior_grid, robust_region  # noqa: E402
 from bo_service.config import StudyConfig  # noqa: E402
@@ -135,11 +136,14 @@ def plot_progress(trace: list[dict[str, Any]], path: Path, bounds: dict[str, tup
     ax0.set(xlim=xlim, ylim=ylim, xlabel=xn, ylabel=yn, title="evaluations (colour: objective)")
     fig.colorbar(sc, ax=ax0, label="objective (success rate)")
     idx = [t["index"] for t in trace]
-    for c in trace[0]["conditions"] if trace else ():
+    styles = [("o", "-", 9), ("s", "--", 6), ("^", ":", 5), ("D", "-.", 4)]  # overlapping lines stay visible
+    for k, c in enumerate(trace[0]["conditions"] if trace else ()):
         rates = [t["conditions"][c]["successes"] / max(t["conditions"][c]["trials"], 1) for t in trace]
-        ax1.plot(idx, rates, marker="o", label=c)
+        marker, ls, size = styles[k % len(styles)]
+        ax1.plot(idx, rates, marker=marker, ls=ls, ms=size, label=c)
     ax1.plot(idx, obj, color="k", lw=2.5, alpha=0.5, label="objective")
     ax1.set(ylim=(-0.05, 1.05), xlabel="evaluation", ylabel="success rate", title="success per evaluation")
+    ax1.xaxis.set_major_locator(MaxNLocator(integer=True))
     ax1.legend(loc="best", fontsize=8)
     ax1.grid(alpha=0.3)
     fig.tight_layout()
