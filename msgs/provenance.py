@@ -18,8 +18,13 @@ import yaml
 REPO = Path(__file__).resolve().parents[1]
 
 
-def code_version(repo: Path = REPO) -> dict[str, Any]:
-    """The git commit of ``repo`` and whether tracked files differ from it (None outside a git checkout)."""
+DATA_DIRS = ("experiments",)  # results written by the runs themselves, not code
+
+
+def code_version(repo: Path = REPO, data_dirs: tuple[str, ...] = DATA_DIRS) -> dict[str, Any]:
+    """The git commit of ``repo`` and whether tracked files differ from it (None outside a git checkout).
+
+    Tracked files under ``data_dirs`` (the experiment folders a run appends to) do not make it dirty."""
 
     def git(*args: str) -> str | None:
         try:
@@ -29,7 +34,8 @@ def code_version(repo: Path = REPO) -> dict[str, Any]:
         return out.stdout.strip() if out.returncode == 0 else None
 
     commit = git("rev-parse", "HEAD")
-    status = git("status", "--porcelain", "--untracked-files=no") if commit else None
+    exclude = [f":(exclude){d}" for d in data_dirs]
+    status = git("status", "--porcelain", "--untracked-files=no", "--", ".", *exclude) if commit else None
     return {"git_commit": commit, "git_dirty": None if status is None else bool(status)}
 
 
