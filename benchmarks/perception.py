@@ -40,6 +40,16 @@ LATENCY_TARGET_MS = 15.0
 CONDITIONS = ["day", "dusk", "night", "rain", "night_rain", "fog"]
 
 
+class FocusedSearch:
+    """The search step around a tracked target (``detector.search_focus``): whole frame + one crop."""
+
+    def __init__(self, tiled: TiledDetector, box: tuple[float, float, float, float]) -> None:
+        self.tiled, self.box = tiled, box
+
+    def detect(self, img):
+        return self.tiled.detect(img, self.box)
+
+
 def latency_ms(det, threads: int, n: int = 60) -> tuple[float, float, float]:
     """Wall p50, p99 and the mean process CPU time per call (all ms); CPU time is what load cannot inflate."""
     torch.set_num_threads(threads)
@@ -113,6 +123,11 @@ def main() -> int:
     search_p50, search_p99, search_cpu = (
         latency_ms(TiledDetector(det, 2), 2) if isinstance(det, Detector) else (0, 0, 0)
     )
+    focus_p50, focus_p99, focus_cpu = (
+        latency_ms(FocusedSearch(TiledDetector(det, 2), (200.0, 200.0, 232.0, 232.0)), 2)
+        if isinstance(det, Detector)
+        else (0, 0, 0)
+    )
     ensure_synth(Path(args.data), DEFAULT_N_TILES, 0)
     tcfg = load_train_config()
     val = load_split(args.data, "val", det.cfg.input_size_px)
@@ -141,6 +156,9 @@ def main() -> int:
         "search_2x2_latency_ms_p99_2threads": search_p99,
         "search_2x2_cpu_ms_per_frame_2threads": search_cpu,
         "search_2x2_over_tracking_p50": search_p50 / p50,
+        "search_focus_latency_ms_p50_2threads": focus_p50,
+        "search_focus_latency_ms_p99_2threads": focus_p99,
+        "search_focus_cpu_ms_per_frame_2threads": focus_cpu,
         "synthetic_val": {**acc, "n_images": len(val)},
         "sitl_frames": sitl,
     }
@@ -155,6 +173,10 @@ def main() -> int:
     print(
         f"search step (whole frame + 2x2 crops, one batch of 5): p50 {search_p50:.1f} ms / p99 {search_p99:.1f} ms "
         f"(2 threads) = x{search_p50 / p50:.2f} the tracking detector; {1000 / max(search_p50, 1e-9):.0f} frames/s"
+    )
+    print(
+        f"search around a tracked target (whole frame + 1 crop, detector.search_focus): p50 {focus_p50:.1f} ms, "
+        f"CPU {focus_cpu:.1f} ms per frame against {search_cpu:.1f} ms for the 2x2 search"
     )
     print(f"training {ips:.1f} images/s (1 thread, input {det.cfg.input_size_px} px)")
     print(

@@ -146,6 +146,7 @@ class Runtime:
         self.stages = StageClock()  # thread CPU per stage (benchmarks/campaign.py)
         self.search = _search_detector(cfg, detector)  # the acquisition's tiled search step, or None
         self.search_frames = 0  # frames that went through the search step
+        self.focus_frames = 0  # of those, the ones searched around the tracked target (detector.search_focus)
         self.size_rejected = 0  # detections ignored for a size no pad of pad_side_m has at that height
         self._target: Track | None = None  # the previous frame's target
         self.startup_cpu_s: float | None = None  # process CPU when the first 'land' was taken
@@ -195,6 +196,7 @@ class Runtime:
             summary.update(frames_received=src.stats.received, frames_dropped=src.stats.dropped,
                            frames_before_command=self.frames_before_command,
                            pose_timeouts=self.pose_timeouts, search_frames=self.search_frames,
+                           focus_frames=self.focus_frames,
                            size_rejected=self.size_rejected)  # fmt: skip
         stages = {"loop": self.stages.snapshot()}
         if src is not None and hasattr(src, "stages"):
@@ -320,10 +322,17 @@ class Runtime:
             return self.cfg.camera.nominal_period_s
         return (frame.stamp_us - last) * 1e-6
 
-    def _detect(self, image_bgr: np.ndarray, search: bool = False):
-        """Vision thread: the detector (or the search step), its thread CPU counted as the ``detect`` stage."""
+    def _detect(self, image_bgr: np.ndarray, search: bool = False, focus=None):
+        """Vision thread: the detector (or the search step, around ``focus`` if given), its thread CPU
+        counted as the ``detect`` stage."""
         with self.stages.stage("detect"):
-            return (self.search if search else self.detector).detect(image_bgr)
+            return self.search.detect(image_bgr, focus) if search else self.detector.detect(image_bgr)
+
+    def _focus(self, search: bool):
+        """The tracked target's box for the search step to look at (``detector.search_focus``), else None."""
+        if not search or not self.cfg.detector.search_focus or self._target is None:
+            return None
+        return tuple(float(v) for v in self._target.box_xyxy_px)
 
     def _searching(self) -> bool:
         """The search step runs while no target is tracked, while the target is too small for the plain
@@ -350,9 +359,11 @@ class Runtime:
         t1 = time.monotonic()
         try:
             search = self._searching()
+            focus = self._focus(search)
             self.search_frames += search
+            self.focus_frames += focus is not None
             dets = await asyncio.get_running_loop().run_in_executor(
-                self.vision, self._detect, frame.image_bgr, search
+                self.vision, self._detect, frame.image_bgr, search, focus
             )
             self.latency.stage_s["pose_wait"].append(t1 - t0)
             self.latency.stage_s["detect"].append(time.monotonic() - t1)

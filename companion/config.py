@@ -94,6 +94,12 @@ class DetectorConfig(FrozenConfig):
         description="a target narrower than this (in frame pixels; 48 px is a 20 m "
         "pad ~95 m below through 90 deg on 448 px) is still searched for with the crops [px]",
     )
+    search_focus: bool = Field(
+        False,
+        description="while a target is tracked (too small, or missed on the last frame), the search step "
+        "looks at the whole frame plus one crop of the tiles' size centred on it: 2 network inputs instead "
+        "of 1 + search_tiles^2; with nothing tracked it searches all the tiles",
+    )
     runtime: Literal["torch", "onnx"] = Field(
         "torch",
         description="inference runtime for a .pt checkpoint: torch, or onnx (the same weights "

@@ -5,7 +5,9 @@ A 448-px frame shrunk to the 192-px network input shows a 20 m pad seen from 120
 overlapping crops (each resized to the input, so about 1.75x magnified for 2 x 2 on 448 px), all in one
 batch, maps the crops' boxes back, drops those cut by a crop's inner edge (the whole frame or a
 neighbouring crop sees that object whole) and merges everything with NMS. It costs one forward pass
-per crop more (batched: 5 images for 2 x 2); the companion would use it only while acquiring.
+per crop more (batched: 5 images for 2 x 2); the companion uses it while acquiring and while the target
+is small. Given a ``focus`` box (a target already tracked), it looks instead at the whole frame and one
+crop of the tiles' size centred on that box (2 images): the same magnification where the pad is.
 """
 
 from __future__ import annotations
@@ -28,6 +30,18 @@ def crop_windows(width: int, height: int, tiles: int, overlap: float) -> list[tu
     return [(int(x), int(y), int(x) + tw, int(y) + th) for y in ys for x in xs]
 
 
+def focus_window(
+    width: int, height: int, tiles: int, overlap: float, box: tuple[float, float, float, float]
+) -> tuple[int, int, int, int]:
+    """One crop of the tiles' size (see :func:`crop_windows`) centred on ``box``, shifted to lie in the frame."""
+    tw = min(width, int(round(width / (tiles - (tiles - 1) * overlap))))
+    th = min(height, int(round(height / (tiles - (tiles - 1) * overlap))))
+    cx, cy = 0.5 * (box[0] + box[2]), 0.5 * (box[1] + box[3])
+    x0 = int(np.clip(round(cx - tw / 2), 0, width - tw))
+    y0 = int(np.clip(round(cy - th / 2), 0, height - th))
+    return (x0, y0, x0 + tw, y0 + th)
+
+
 class TiledDetector:
     """``raw_candidates``/``detect`` of a :class:`Detector` over the whole frame plus overlapping crops."""
 
@@ -47,15 +61,30 @@ class TiledDetector:
         self.conf_threshold = detector.cfg.conf_threshold if conf_threshold is None else float(conf_threshold)
         self._no_lift = detector.with_config(low_light_below=0.0)  # the frame is lifted once, as a whole
 
+    def windows(
+        self, width: int, height: int, focus: tuple[float, float, float, float] | None = None
+    ) -> list[tuple[int, int, int, int]]:
+        """The whole frame, then the tiles, or (with ``focus``) the one crop around it."""
+        crops = (
+            [focus_window(width, height, self.tiles, self.overlap, focus)]
+            if focus is not None
+            else crop_windows(width, height, self.tiles, self.overlap)
+        )
+        return [(0, 0, width, height), *crops]
+
     def raw_candidates(
-        self, image_bgr: np.ndarray, conf_threshold: float | None = None
+        self,
+        image_bgr: np.ndarray,
+        conf_threshold: float | None = None,
+        focus: tuple[float, float, float, float] | None = None,
     ) -> tuple[np.ndarray, np.ndarray]:
-        """Merged boxes (K,4) in the frame's pixels and scores (K,), best first."""
+        """Merged boxes (K,4) in the frame's pixels and scores (K,), best first; ``focus``: a box (frame
+        pixels) to look at through one crop instead of the tiles."""
         s = self.cfg.input_size_px
         conf_threshold = self.conf_threshold if conf_threshold is None else conf_threshold
         h, w = image_bgr.shape[:2]
         lifted = self.detector.low_light(image_bgr)
-        windows = [(0, 0, w, h), *crop_windows(w, h, self.tiles, self.overlap)]
+        windows = self.windows(w, h, focus)
         batch = np.stack(
             [
                 cv2.resize(lifted[y0:y1, x0:x1], (s, s), interpolation=cv2.INTER_AREA)
@@ -86,6 +115,8 @@ class TiledDetector:
         keep = nms(all_b, all_s, self.cfg.nms_iou, self.cfg.max_detections)
         return all_b[keep], all_s[keep]
 
-    def detect(self, image_bgr: np.ndarray) -> list[Detection]:
-        boxes, scores = self.raw_candidates(image_bgr)
+    def detect(
+        self, image_bgr: np.ndarray, focus: tuple[float, float, float, float] | None = None
+    ) -> list[Detection]:
+        boxes, scores = self.raw_candidates(image_bgr, focus=focus)
         return [Detection(tuple(float(v) for v in b), float(s)) for b, s in zip(boxes, scores, strict=True)]

@@ -6,7 +6,7 @@ import pytest
 
 from companion.perception import load_detector
 from companion.perception.boxes import box_iou_np
-from companion.perception.tiled import TiledDetector, crop_windows
+from companion.perception.tiled import TiledDetector, crop_windows, focus_window
 from groundstation.dataset.synth import generate_tile
 
 UNSEEN_SEED = 991
@@ -90,5 +90,49 @@ def test_the_search_step_runs_until_a_big_enough_target_is_seen_by_the_plain_det
         assert rt._searching()  # under search_below_px (48): still the crops
         rt._target = Track(1, (100.0, 100.0, 200.0, 200.0), 0.9, None, True, 1)
         assert rt._searching()  # the plain detector missed it on the last frame: the crops look again
+    finally:
+        rt.vision.shutdown()
+
+
+def test_the_focus_crop_is_a_tile_centred_on_the_target_inside_the_frame():
+    assert focus_window(448, 448, 2, 0.25, (200.0, 210.0, 232.0, 242.0)) == (88, 98, 344, 354)
+    assert focus_window(448, 448, 2, 0.25, (0.0, 430.0, 10.0, 448.0)) == (0, 192, 256, 448)  # shifted in
+    assert focus_window(100, 80, 2, 0.25, (40.0, 30.0, 60.0, 50.0))[2:] <= (100, 80)
+
+
+def test_a_tracked_target_is_searched_through_one_crop_around_it(detector):
+    """Two network inputs instead of five, and the pad the tiles find is found through the crop too."""
+    tiled = TiledDetector(detector, 2)
+    assert len(tiled.windows(448, 448)) == 5 and len(tiled.windows(448, 448, (10.0, 10.0, 40.0, 40.0))) == 2
+    found_tiles = found_focus = 0
+    for i in range(12):
+        img, truth, _ = generate_tile(UNSEEN_SEED, i)
+        if len(truth) != 1:
+            continue
+        found_tiles += bool((box_iou_np(tiled.raw_candidates(img)[0], truth)[:, 0] >= 0.5).any())
+        boxes, _ = tiled.raw_candidates(img, focus=tuple(float(v) for v in truth[0]))
+        found_focus += bool((box_iou_np(boxes, truth)[:, 0] >= 0.5).any())
+    assert found_focus >= found_tiles - 1 and found_focus >= 5
+
+
+def test_the_companion_focuses_only_when_asked_and_a_target_is_tracked(detector):
+    from companion.app import Runtime
+    from companion.config import load_companion_config
+    from companion.tracking import Track
+
+    small = Track(1, (100.0, 100.0, 130.0, 130.0), 0.9, None, True, 0)
+    rt = Runtime(load_companion_config(None, {}), detector)
+    try:
+        rt._target = small
+        assert rt._searching() and rt._focus(True) is None  # off by default: all the tiles
+    finally:
+        rt.vision.shutdown()
+    rt = Runtime(load_companion_config(None, {"detector.search_focus": True}), detector)
+    try:
+        assert rt._focus(True) is None  # nothing tracked: all the tiles
+        rt._target = small
+        assert rt._focus(True) == (100.0, 100.0, 130.0, 130.0) and rt._focus(False) is None
+        dets = rt._detect(np.zeros((448, 448, 3), np.uint8), True, rt._focus(True))
+        assert isinstance(dets, list)
     finally:
         rt.vision.shutdown()
