@@ -207,10 +207,13 @@ def test_killed_companion_is_flown_again_and_ctrl_c_leaves_a_partial_report(tmp_
         assert t0["outcome"] in ("landed", "timeout") and t0["duration_s"] > 5.0, t0  # flown again
         assert t1["outcome"] in ("landed", "timeout") and t1["duration_s"] > 5.0, t1
         assert rep["trial_retries"] == 1
-        time.sleep(2.0)  # let trial 2 begin
+        # SIGINT while trial 2 is in flight (waited for, not slept for: on a loaded machine a fixed pause
+        # can outlast a whole trial)
+        in_flight = _wait_phase(zport, {"acquire", "track", "final"}, timeout_s=60)
+        before = json.loads(report.read_text())["trials_done"]
         os.killpg(c.proc.pid, signal.SIGINT)
         rc, out = c.wait(timeout_s=60)
-        assert rc == 130, out[-2000:]
+        assert rc == 130, (in_flight, before, out[-2000:])
         gone_by = time.monotonic() + 10
         while any(_alive(p) for p in c.pids_seen) and time.monotonic() < gone_by:
             time.sleep(0.1)
