@@ -415,4 +415,6 @@ def test_every_piece_is_recorded_with_its_code_and_progress_is_written(tmp_path)
     assert prog["phases_done"] == ["baseline", "study", "validation"]
     assert prog["study"]["evaluations"] == INIT + ITER and len(prog["pieces"]) == 2
     assert set(prog["campaigns"]["baseline"]) == set(CONDITIONS)
-    assert (out / "progress.png").stat().st_size > 10_000 and "](progress.png)" in (out / "progress.md").read_text()
+    assert (out / "progress.png").stat().st_size > 10_000 and "](progress.png)" in (
+        out / "progress.md"
+    ).read_text()
