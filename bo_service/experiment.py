@@ -56,6 +56,7 @@ log = logging.getLogger(__name__)
 JOURNAL_FILE = "journal.jsonl"
 STUDY_DIR = "study"
 BEST_MODEL = "best/model.pt"
+RESULTS_FILE = "results.json"
 GITIGNORE = """\
 # Committed: settings, journals, train and campaign reports, logs, plots, results, best/model.pt.
 # Not committed: per-trial truth CSVs, telemetry logs and recordings, pinned model copies, checkpoints

@@ -125,8 +125,8 @@ def check_reproduce(args: argparse.Namespace) -> None:
 
 
 def check_ship(args: argparse.Namespace) -> None:
+    from bo_service.experiment import RESULTS_FILE
     from bo_service.experiment_config import SETTINGS_FILE
-    from bo_service.experiment_ship import RESULTS_FILE
 
     out = Path(args.out)
     if not (out / SETTINGS_FILE).is_file():

@@ -18,7 +18,7 @@ import numpy as np
 from scipy.stats import binomtest
 
 from bo_service.config import ObjectiveKind, StudyConfig
-from bo_service.experiment import Experiment, Phase, read_json
+from bo_service.experiment import RESULTS_FILE, Experiment, Phase, read_json
 from bo_service.experiment_config import ExperimentConfig
 from bo_service.journal import JournalContents, write_json_atomic
 from groundstation.campaign.scoring import wilson_interval
@@ -217,8 +217,8 @@ def write_results(exp: Experiment, cfg: ExperimentConfig) -> list[str]:
                             for c in cfg.conditions}  # fmt: skip
     figures = draw(exp, grid) if grid is not None else []
     analysis["figures"] = figures
-    write_json_atomic(exp.root / "results.json", results)
+    write_json_atomic(exp.root / RESULTS_FILE, results)
     write_json_atomic(exp.root / "analysis.json", analysis)
     (exp.root / "results.md").write_text(render_markdown(cfg, exp.records("study")[0], results, analysis))
     log.info("report written to %s", exp.root)
-    return ["results.json", "analysis.json", "results.md", *figures]
+    return [RESULTS_FILE, "analysis.json", "results.md", *figures]

@@ -22,11 +22,10 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from bo_service.config import ObjectiveKind
-from bo_service.experiment import BEST_MODEL, Experiment, read_json
+from bo_service.experiment import BEST_MODEL, RESULTS_FILE, Experiment, read_json
 from bo_service.landing import train_step
 
 log = logging.getLogger(__name__)
-RESULTS_FILE = "results.json"
 
 
 @dataclass
@@ -40,10 +39,6 @@ class ShipOutcome:
     @property
     def ok(self) -> bool:
         return not self.mismatches and self.installed is not None
-
-
-def provenance_path(target: Path) -> Path:
-    return target.with_suffix(".json")
 
 
 def ship(root: str | Path, target: str | Path, rebuild: bool = True) -> ShipOutcome:
@@ -116,7 +111,7 @@ def ship(root: str | Path, target: str | Path, rebuild: bool = True) -> ShipOutc
         "confidence_probe": results.get("confidence_probe"),
         "shipped_utc": dt.datetime.now(dt.UTC).strftime("%Y-%m-%dT%H:%M:%SZ"),
     }  # fmt: skip
-    out.provenance = provenance_path(target)
+    out.provenance = target.with_suffix(".json")
     out.provenance.write_text(json.dumps(prov, indent=2) + "\n")
     out.installed = target
     log.info("shipped evaluation %d (%s) to %s", k, want_weights, target)

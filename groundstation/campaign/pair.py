@@ -83,9 +83,8 @@ class Pair:
                 assert self.companion is not None
                 self.companion.wait_ready(self.companion_ready, self.cfg.trial.ready_timeout_s)
             self.startups.append({"worker": self.worker, "wall_s": time.monotonic() - wall0})
-        except (
-            OSError
-        ) as exc:  # a socket of ours that could not bind: a start failure, retried with new ports
+        except OSError as exc:
+            # a socket of ours that could not bind: a start failure, retried with new ports
             self.stop()
             raise ChildError(f"worker {self.worker}: {type(exc).__name__}: {exc}") from exc
         except BaseException:

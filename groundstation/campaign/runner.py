@@ -200,13 +200,12 @@ def run_campaign(
             )
         st.results, st.wall_before_s = dict(earlier.results), earlier.wall_time_s
         log.info("resuming %s: %d of %d trials done", report_path, len(st.results), cfg.trials)
-    version = {**code_version(), "trials_before": len(st.results)}
+    code = code_version()
     versions = earlier.code_versions if earlier is not None else []
-    if versions and {k: versions[-1].get(k) for k in ("git_commit", "git_dirty")} != {
-        k: version[k] for k in ("git_commit", "git_dirty")
-    }:
+    if versions and code != {k: versions[-1].get(k) for k in code}:
         log.warning("%s: resumed with other code (%s) than its last run (%s); report.json lists both",
-                    report_path, version, versions[-1])  # fmt: skip
+                    report_path, code, versions[-1])  # fmt: skip
+    version = {**code, "trials_before": len(st.results)}
     st.provenance = {
         "flight_configs_sha256": flight_configs_sha256(cfg),
         "code_versions": [*versions, version],
