@@ -16,6 +16,7 @@ WALL_FIELDS = {
     "worker",
     "extreme_start_confidence",
     "child_start_retries",
+    "trial_retries",  # a trial lost to infrastructure is flown again, the same trial: a count of events, not a result
     "startups",
     "startup_wall_s",
     "workers_setting",
