@@ -57,6 +57,29 @@ class StopConfig(FrozenConfig):
     )
 
 
+class AcquisitionConfig(FrozenConfig):
+    """How the UCB maximum is searched for: where it may not go."""
+
+    min_separation: float = Field(
+        0.0,
+        ge=0.0,
+        le=1.0,
+        description="never suggest a point closer than this to an observed (or batch-believed) one: Euclidean "
+        "distance with each parameter scaled to its bounds. With common random numbers (one training seed, "
+        "the same starts every evaluation) the objective is deterministic at a point, so a re-evaluation "
+        "brings no information; 0 allows duplicates (a noisy objective may be worth sampling twice)",
+    )
+    from_index: int = Field(
+        0,
+        ge=0,
+        description="first evaluation index whose suggestion obeys min_separation (a study migrated "
+        "mid-way keeps the suggestions it already made: bo_service migrate)",
+    )
+    candidates: int = Field(
+        4096, ge=16, le=1_000_000, description="seeded random candidates of the separated UCB search"
+    )
+
+
 class GPConfig(FrozenConfig):
     length_scale: float = Field(0.3, gt=0.0, description="initial Matern length scale (parameter units)")
     length_scale_min: float = Field(0.05, gt=0.0, description="lower bound of the fitted length scale")
@@ -142,6 +165,7 @@ class StudyConfig(FrozenConfig):
         description="synthetic objective only: where the 'baseline' is evaluated",
     )
     stop: StopConfig = Field(default_factory=StopConfig)
+    acquisition: AcquisitionConfig = Field(default_factory=AcquisitionConfig)
     gp: GPConfig = Field(default_factory=GPConfig)
     landing: LandingConfig = Field(default_factory=LandingConfig)
     synthetic: SyntheticConfig = Field(default_factory=SyntheticConfig)

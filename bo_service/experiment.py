@@ -288,14 +288,16 @@ class ExperimentRunner:
         model, model_sha, weights_sha = None, None, None
         if self.cfg.objective is ObjectiveKind.LANDING:
             job_dir = study.job_dir(best["index"])
+            weights_sha = read_json(job_dir / "train.json").get("weights_sha256")
             src = Path(best["model"]) if best.get("model") else job_dir / "model.pt"
             if not src.is_file():
                 src = job_dir / Path(str(best.get("model"))).name
+            if not src.is_file():  # checkpoints are not committed: a fresh clone rebuilds it bit for bit
+                src = self._rebuild(scfg, best["index"], best["params"], weights_sha)
             dest = self.exp.root / BEST_MODEL
             dest.parent.mkdir(parents=True, exist_ok=True)
             shutil.copyfile(src, dest)
             model, model_sha = BEST_MODEL, file_sha256(dest)
-            weights_sha = read_json(job_dir / "train.json").get("weights_sha256")
         return {
             "type": "study",
             "stopped": stopped,
@@ -310,6 +312,21 @@ class ExperimentRunner:
             "weights_sha256": weights_sha,
             "t_unix": time.time(),
         }
+
+    def _rebuild(self, scfg: Any, index: int, params: dict[str, float], weights_sha: str | None) -> Path:
+        """Retrain evaluation ``index`` into ship/NNNN and check its weights against the record."""
+        from bo_service.landing import train_step
+
+        work = self.exp.root / "ship" / f"{index:04d}"
+        log.info("study: evaluation %d's checkpoint is not here; retraining it into %s", index, work)
+        work.mkdir(parents=True, exist_ok=True)
+        ckpt, _, _ = train_step(scfg, params, work)
+        got = read_json(work / "train.json").get("weights_sha256")
+        if weights_sha is None or got != weights_sha:
+            raise JobError(
+                f"evaluation {index} rebuilt with weights_sha256 {got}, the study recorded {weights_sha}"
+            )
+        return ckpt
 
     def run(self) -> ExperimentOutcome:
         if not self.campaign_phase(Phase.BASELINE, self.cfg.model, None):

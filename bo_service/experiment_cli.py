@@ -1,4 +1,5 @@
-"""``experiment``, ``reproduce`` and ``ship``: the paper's protocol as BO-service subcommands (docs/experiment.md).
+"""``experiment``, ``reproduce``, ``ship`` and ``migrate``: the paper's protocol as BO-service subcommands
+(docs/experiment.md).
 
 Checks run before anything is written: a bad or changed setting, a missing model or dataset, a foreign
 output folder are refused with exit status 2.
@@ -49,6 +50,13 @@ def add_parsers(sub: Any, kv: Any) -> None:
         action="store_true",
         help="install the committed best/model.pt (hash-checked), no training",
     )
+    mig = sub.add_parser(
+        "migrate", help="change a suggestion-only setting of a study under way, recorded in its journal"
+    )
+    mig.add_argument("--out", required=True, help="experiment folder, or a study folder")
+    mig.add_argument("--set", type=kv, action="append", required=True, metavar="KEY=VALUE",
+                     help="a migratable field, e.g. acquisition.min_separation=0.02")  # fmt: skip
+    mig.add_argument("--reason", required=True, help="why (written into the journal)")
 
 
 def overrides(args: argparse.Namespace) -> dict[str, Any]:
@@ -147,8 +155,27 @@ def check_ship(args: argparse.Namespace) -> None:
         raise UsageError("--to", args.to, "a file path", why="it is a directory")
 
 
+def check_migrate(args: argparse.Namespace) -> None:
+    from bo_service.experiment_config import SETTINGS_FILE
+    from bo_service.journal import SETTINGS_FILE as STUDY_FILE
+    from bo_service.migrate import MIGRATABLE_FIELDS
+
+    out = Path(args.out)
+    if not (out / SETTINGS_FILE).is_file() and not (out / STUDY_FILE).is_file():
+        raise UsageError("--out", args.out, "an experiment or a study folder",
+                         why=f"no {SETTINGS_FILE} or {STUDY_FILE}")  # fmt: skip
+    for key, _ in args.set:
+        if key not in MIGRATABLE_FIELDS:
+            raise UsageError("--set", key, f"one of {sorted(MIGRATABLE_FIELDS)}",
+                             why="other settings change what was measured or how")  # fmt: skip
+    if not args.reason.strip():
+        raise UsageError("--reason", args.reason, "a sentence saying why")
+
+
 def check(args: argparse.Namespace) -> None:
-    {"experiment": check_experiment, "reproduce": check_reproduce, "ship": check_ship}[args.command](args)
+    checks = {"experiment": check_experiment, "reproduce": check_reproduce, "ship": check_ship,
+              "migrate": check_migrate}  # fmt: skip
+    checks[args.command](args)
 
 
 def cmd_experiment(args: argparse.Namespace) -> int:
@@ -204,4 +231,21 @@ def cmd_ship(args: argparse.Namespace) -> int:
     return 0
 
 
-HANDLERS = {"experiment": cmd_experiment, "reproduce": cmd_reproduce, "ship": cmd_ship}
+def cmd_migrate(args: argparse.Namespace) -> int:
+    from bo_service.migrate import migrate
+
+    out = migrate(args.out, dict(args.set), args.reason)
+    if out.record is None:
+        print("nothing to migrate: the settings already hold these values")
+        return 0
+    changes = ", ".join(f"{k}: {old!r} -> {new!r}" for k, (old, new) in out.record.changes.items())
+    print(f"migrated ({changes}) from evaluation {out.record.from_index} on; wrote {', '.join(out.files)}")
+    return 0
+
+
+HANDLERS = {
+    "experiment": cmd_experiment,
+    "reproduce": cmd_reproduce,
+    "ship": cmd_ship,
+    "migrate": cmd_migrate,
+}

@@ -16,6 +16,7 @@ from typing import Any
 from pydantic import Field, ValidationError, field_validator, model_validator
 
 from bo_service.config import (
+    AcquisitionConfig,
     AnalysisConfig,
     ExecutorKind,
     GPConfig,
@@ -61,6 +62,7 @@ class ExperimentConfig(FrozenConfig):
         description="decision variables (train flags --<name>)",
     )
     stop: StopConfig = Field(default_factory=StopConfig)
+    acquisition: AcquisitionConfig = Field(default_factory=AcquisitionConfig)
     gp: GPConfig = Field(default_factory=GPConfig)
     analysis: AnalysisConfig = Field(default_factory=AnalysisConfig)
     synthetic: SyntheticConfig = Field(default_factory=SyntheticConfig)
@@ -176,6 +178,7 @@ def study_config(cfg: ExperimentConfig, max_wall_time_s: float | None = None) ->
             "baseline": False,
             "baseline_params": cfg.baseline_params,
             "stop": cfg.stop.model_dump(),
+            "acquisition": cfg.acquisition.model_dump(),
             "gp": cfg.gp.model_dump(),
             "landing": _landing(cfg, cfg.model),
             "synthetic": cfg.synthetic.model_dump(),

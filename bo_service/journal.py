@@ -7,7 +7,7 @@ Layout of a study directory::
     jobs/NNNN/      a job's own outputs (landing: train and campaign reports), reused on rerun
 
 Records are frozen dataclasses, one per ``"type"`` (``StartRecord``, ``EvalRecord``, ``BaselineRecord``,
-``StopRecord``), each with ``encode()`` to the JSON object of its line and ``decode_record`` back; fields a
+``StopRecord``, ``MigrationRecord``), each with ``encode()`` to the JSON object of its line and ``decode_record`` back; fields a
 record lacks take their defaults, so every journal written so far still reads.
 
 Crash model: a record is either wholly in the file or not at all as long as the single ``write`` of
@@ -100,9 +100,22 @@ class StopRecord(_Record):
     t_unix: float | None = None
 
 
-JournalRecord = StartRecord | EvalRecord | BaselineRecord | StopRecord
+@dataclass(frozen=True, kw_only=True)
+class MigrationRecord(_Record):
+    """Settings changed on a study under way (``bo_service migrate``): ``changes`` maps each dotted field
+    to ``[old, new]``; suggestions from ``from_index`` on follow the new settings."""
+
+    TYPE: ClassVar[str] = "migration"
+    changes: dict[str, list[Any]]
+    from_index: int
+    reason: str
+    code_version: dict[str, Any] | None = None
+    t_unix: float | None = None
+
+
+JournalRecord = StartRecord | EvalRecord | BaselineRecord | StopRecord | MigrationRecord
 RECORD_TYPES: dict[str, type[JournalRecord]] = {
-    c.TYPE: c for c in (StartRecord, EvalRecord, BaselineRecord, StopRecord)
+    c.TYPE: c for c in (StartRecord, EvalRecord, BaselineRecord, StopRecord, MigrationRecord)
 }
 
 
@@ -128,6 +141,7 @@ class JournalContents:
     starts: dict[int, StartRecord] = field(default_factory=dict)
     baseline: BaselineRecord | None = None
     stops: list[StopRecord] = field(default_factory=list)
+    migrations: list[MigrationRecord] = field(default_factory=list)
     bad_lines: list[tuple[int, str]] = field(default_factory=list)  # (1-based line number, reason)
     duplicates: list[int] = field(default_factory=list)
 
@@ -260,6 +274,8 @@ class StudyStore:
                 out.starts[rec.index] = rec
             elif isinstance(rec, BaselineRecord):
                 out.baseline = rec
+            elif isinstance(rec, MigrationRecord):
+                out.migrations.append(rec)
             else:
                 out.stops.append(rec)
         return out

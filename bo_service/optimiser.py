@@ -16,6 +16,16 @@ Noise: a success rate from n trials is a binomial proportion. Each observation c
 variance (from ``objectives.observation_noise_var``), passed to the GP as a per-point ``alpha``. The GP
 normalises targets (``normalize_y``), so alpha is divided by the variance of the targets, which makes
 the noise term exact in success-rate units.
+
+Separation: with common random numbers (one training seed and the same starts for every evaluation)
+the objective is deterministic at a point, and a second evaluation there repeats the first to the bit.
+``acquisition.min_separation`` > 0 keeps every suggestion from index ``acquisition.from_index`` on at
+least that far (each parameter scaled to its bounds) from every observation and believed batch point:
+bayes_opt's own UCB maximiser is asked first, and only when its point is too close is the maximum
+searched again over seeded random candidates outside the excluded balls, then polished with L-BFGS-B
+(a polished point that strays into a ball is not taken). The suggestion records the point it moved
+from, and its ``acq_gain`` is that of the separated point, so the stopping rule reads "nothing new is
+worth sampling" rather than "the best point is worth sampling again".
 """
 
 from __future__ import annotations
@@ -28,6 +38,7 @@ from dataclasses import dataclass
 
 import numpy as np
 from bayes_opt import BayesianOptimization, acquisition
+from scipy.optimize import minimize
 from sklearn.gaussian_process.kernels import ConstantKernel, Matern
 
 from bo_service.config import StudyConfig
@@ -55,14 +66,18 @@ class Suggestion:
     acq_max: float | None = None  # max over the domain of mu + kappa * sigma
     acq_gain: float | None = None  # acq_max minus the best posterior mean at an observed point
     suggest_s: float = 0.0
+    moved_from: dict[str, float] | None = None  # the unconstrained UCB maximiser, when it was too close
 
     def to_json(self) -> dict:
-        return {
+        out = {
             "source": self.source.value,
             "acq_max": self.acq_max,
             "acq_gain": self.acq_gain,
             "suggest_s": self.suggest_s,
         }
+        if self.moved_from is not None:
+            out["moved_from"] = self.moved_from
+        return out
 
 
 def derived_seed(seed: int, *keys: int) -> int:
@@ -146,13 +161,73 @@ def _random_point(cfg: StudyConfig, index: int) -> Suggestion:
     return Suggestion(index, _as_floats(opt.random_sample(1)[0]), SuggestionSource.RANDOM)
 
 
+def _unit(cfg: StudyConfig, points: Sequence[dict[str, float]]) -> np.ndarray:
+    """Points as rows in the unit box (each parameter scaled to its bounds)."""
+    lo = np.array([b[0] for b in cfg.bounds.values()], dtype=float)
+    hi = np.array([b[1] for b in cfg.bounds.values()], dtype=float)
+    raw = np.array([[float(p[name]) for name in cfg.bounds] for p in points], dtype=float)
+    return (raw - lo) / (hi - lo)
+
+
+def _from_unit(cfg: StudyConfig, u: np.ndarray) -> dict[str, float]:
+    return {
+        name: float(lo + ui * (hi - lo)) for (name, (lo, hi)), ui in zip(cfg.bounds.items(), u, strict=True)
+    }
+
+
+def nearest_distance(
+    cfg: StudyConfig, point: dict[str, float], observed: Sequence[dict[str, float]]
+) -> float:
+    """Distance (unit box) from ``point`` to the nearest of ``observed`` (inf when there is none)."""
+    if not observed:
+        return float("inf")
+    return float(np.min(np.linalg.norm(_unit(cfg, observed) - _unit(cfg, [point])[0], axis=1)))
+
+
+def _separated_maximum(
+    cfg: StudyConfig, opt: BayesianOptimization, index: int, observed: Sequence[dict[str, float]]
+) -> dict[str, float]:
+    """The UCB maximum outside balls of radius ``min_separation`` around ``observed`` (seeded search)."""
+    sep = cfg.acquisition.min_separation
+    centres = _unit(cfg, observed)
+    rng = np.random.default_rng(derived_seed(cfg.seed, index, 1))
+    cand = rng.random((cfg.acquisition.candidates, len(cfg.bounds)))
+    dist = np.min(np.linalg.norm(cand[:, None, :] - centres[None, :, :], axis=2), axis=1)
+    cand = cand[dist >= sep]
+    if len(cand) == 0:
+        raise ValueError(
+            f"suggestion {index}: none of {cfg.acquisition.candidates} candidates lies "
+            f"{sep} from the {len(observed)} observed points (acquisition.min_separation too large)"
+        )
+
+    def ucb(u: np.ndarray) -> np.ndarray:
+        mean, std = predict(opt, [_from_unit(cfg, row) for row in np.atleast_2d(u)])
+        return mean + cfg.kappa * std
+
+    values = ucb(cand)
+    best_u, best_v = cand[int(np.argmax(values))], float(np.max(values))
+    for start in cand[np.argsort(-values)[:5]]:
+        res = minimize(
+            lambda u: -float(ucb(u)[0]), start, method="L-BFGS-B", bounds=[(0.0, 1.0)] * len(start)
+        )
+        u = np.clip(res.x, 0.0, 1.0)
+        if np.min(np.linalg.norm(centres - u, axis=1)) >= sep and -float(res.fun) > best_v:
+            best_u, best_v = u, -float(res.fun)
+    return _from_unit(cfg, best_u)
+
+
 def _ucb_point(cfg: StudyConfig, index: int, observations: Sequence[Observation]) -> tuple[Suggestion, float]:
     """The UCB suggestion at ``index`` and the posterior mean there (one GP fit, inside ``suggest``)."""
     t0 = time.perf_counter()
     opt = _make_optimizer(cfg, derived_seed(cfg.seed, index))
     _register(cfg, opt, observations)
     params = _as_floats(opt.suggest())
-    mean_obs, _ = predict(opt, [o.params for o in observations])
+    moved_from = None
+    observed = [o.params for o in observations]
+    sep = cfg.acquisition.min_separation
+    if sep > 0 and index >= cfg.acquisition.from_index and nearest_distance(cfg, params, observed) < sep:
+        moved_from, params = params, _separated_maximum(cfg, opt, index, observed)
+    mean_obs, _ = predict(opt, observed)
     mean_x, std_x = predict(opt, [params])
     acq_max = float(mean_x[0] + cfg.kappa * std_x[0])
     suggestion = Suggestion(
@@ -162,6 +237,7 @@ def _ucb_point(cfg: StudyConfig, index: int, observations: Sequence[Observation]
         acq_max=acq_max,
         acq_gain=acq_max - float(np.max(mean_obs)),
         suggest_s=time.perf_counter() - t0,
+        moved_from=moved_from,
     )
     return suggestion, float(mean_x[0])
 

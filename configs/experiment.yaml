@@ -19,6 +19,11 @@ bounds:
 stop:
   acq_gain_eps: 0.005       # max UCB - best posterior mean at an observed point
   success_threshold: 1.0    # an evaluation at 100 % in every condition stops the study
+acquisition:
+  min_separation: 0.05      # no suggestion within 0.05 (unit box) of an evaluated point: with one training
+                            # seed and the same starts every evaluation, a re-evaluation repeats itself
+  from_index: 0
+  candidates: 4096
 analysis:
   region_threshold: 0.6     # the shared region: every condition's posterior mean above this
   grid_n: 41

@@ -20,6 +20,11 @@ baseline_params: {scale: 0.0, brightness: 0.0}   # synthetic objective only
 stop:
   acq_gain_eps: 0.005       # max UCB - best posterior mean at an observed point
   success_threshold: 1.0
+acquisition:
+  min_separation: 0.05      # no suggestion within 0.05 (unit box) of an evaluated point: with one training
+                            # seed and the same starts every evaluation, a re-evaluation repeats itself
+  from_index: 0
+  candidates: 4096
 gp:
   length_scale: 0.3
   length_scale_min: 0.05

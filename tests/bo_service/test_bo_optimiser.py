@@ -24,7 +24,8 @@ def _dist(p: dict) -> float:
 
 def test_noise_free_synthetic_optimum_found_within_tolerance(tmp_path):
     out = run_study(tmp_path / "s", None, {"objective": "synthetic", "iterations": 15, "baseline": False})
-    assert out.stop_reason is StopReason.BUDGET and out.evaluations == 20
+    # separated suggestions (configs/study.yaml) may converge before the budget: nothing new gains enough
+    assert out.stop_reason in (StopReason.BUDGET, StopReason.ACQ_BELOW_EPS) and 10 <= out.evaluations <= 20
     evals = journal_records(tmp_path / "s", "eval")
     best = max(evals, key=lambda r: r["objective"])
     assert _dist(best["params"]) < 0.03
