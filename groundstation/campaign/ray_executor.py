@@ -38,7 +38,9 @@ class _PairActor:
         name_os_thread(f"gs-ray{worker}")
         self.tw = TrialWorker(cfg, worker, Path(out_dir), model, threading.Event())
 
-    def run(self, start: TrialStart) -> tuple[TrialResult | None, int, list[dict[str, Any]], int]:
+    def run(
+        self, start: TrialStart
+    ) -> tuple[TrialResult | None, int, list[dict[str, Any]], list[dict[str, Any]]]:
         import ray
 
         res = self.tw.run(start)
@@ -47,7 +49,7 @@ class _PairActor:
             res,
             self.tw.start_failures,
             [{**s, "ray_node": node} for s in self.tw.startups],
-            self.tw.trial_retries,
+            [{**a, "ray_node": node} for a in self.tw.lost_attempts],
         )
 
     def probe(self) -> dict[str, Any]:
@@ -66,7 +68,7 @@ class _Handle:
     def __init__(self, actor: Any, worker: int) -> None:
         self.actor, self.worker = actor, worker
         self.start_failures = 0
-        self.trial_retries = 0
+        self.lost_attempts: list[dict[str, Any]] = []
         self.startups: list[dict[str, Any]] = []
 
     def kill(self) -> None:
@@ -132,7 +134,7 @@ def fly_ray(
                     st.probe, probe_ref = ray.get(ref), None
                     continue
                 h = pending.pop(ref)
-                res, h.start_failures, h.startups, h.trial_retries = ray.get(ref)
+                res, h.start_failures, h.startups, h.lost_attempts = ray.get(ref)
                 if res is not None:
                     st.results[res.index] = res
                     write_report(st.report_path, st.report(complete=False))

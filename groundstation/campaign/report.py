@@ -73,7 +73,7 @@ def build_report(
     plots: dict[str, str] | None = None,
     child_start_retries: int = 0,
     startups: Sequence[dict[str, Any]] = (),
-    trial_retries: int = 0,
+    lost_attempts: Sequence[dict[str, Any]] = (),
     provenance: dict[str, Any] | None = None,
 ) -> dict[str, Any]:
     """``provenance``: ``flight_configs_sha256`` and ``code_versions`` (see :func:`flight_configs_sha256`)."""
@@ -113,7 +113,10 @@ def build_report(
         "wall_time_s": wall_time_s,
         "speedup": (sim_time_s / wall_time_s) if wall_time_s > 0 else 0.0,
         "child_start_retries": child_start_retries,  # start-ups retried before their trial began
-        "trial_retries": trial_retries,  # trials flown again after an infrastructure failure (trial.infra_retries)
+        # trials flown again after an infrastructure failure (trial.infra_retries), and each lost try:
+        # trial, attempt, worker, outcome, reason (what failed), sim and wall seconds it had flown
+        "trial_retries": len(lost_attempts),
+        "lost_attempts": sorted((dict(a) for a in lost_attempts), key=lambda a: (a["trial"], a["attempt"])),
         # each pair start (JAX compile, world build, model load, Zenoh, MAVSDK link): paid once per worker
         "startups": list(startups),
         "startup_wall_s": float(sum(s["wall_s"] for s in startups)),

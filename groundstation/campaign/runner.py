@@ -75,7 +75,7 @@ class CampaignState:
             plots,
             sum(w.start_failures for w in self.workers),
             [s for w in self.workers for s in w.startups],
-            sum(w.trial_retries for w in self.workers),
+            [a for w in self.workers for a in w.lost_attempts],
             self.provenance,
         )
 

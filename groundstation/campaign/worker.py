@@ -37,7 +37,7 @@ class TrialWorker:
         self.cfg, self.out_dir, self.stop = cfg, out_dir, stop
         self.pair = Pair(cfg, worker, out_dir, model)
         self.needs_start = True
-        self.trial_retries = 0  # trials flown again after an infrastructure failure
+        self.lost_attempts: list[dict[str, Any]] = []  # each try lost to infrastructure, then flown again
 
     def run(self, start: TrialStart) -> TrialResult | None:
         """Fly one trial and score it; None when the campaign stopped under it (unfinished, not failed).
@@ -51,7 +51,10 @@ class TrialWorker:
                 return res
             self.needs_start = _recover(self.pair, self.cfg, res)
             if attempt < retries:
-                self.trial_retries += 1
+                self.lost_attempts.append({
+                    "trial": start.index, "attempt": attempt, "worker": self.pair.worker, "outcome": res.outcome,
+                    "reason": res.reason, "sim_s": res.duration_s, "wall_s": res.wall_time_s,
+                })  # fmt: skip
                 log.warning("trial %d lost to infrastructure (%s); flying it again (retry %d of %d)",
                             start.index, res.outcome, attempt + 1, retries)  # fmt: skip
         return res
@@ -82,6 +85,11 @@ class TrialWorker:
             _start_pair(self.pair, self.cfg)
             self.needs_start = False
         return probe_confidence(self.pair, self.cfg, self.stop)
+
+    @property
+    def trial_retries(self) -> int:
+        """Trials flown again after an infrastructure failure."""
+        return len(self.lost_attempts)
 
     @property
     def start_failures(self) -> int:

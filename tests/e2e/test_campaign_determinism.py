@@ -17,6 +17,7 @@ WALL_FIELDS = {
     "extreme_start_confidence",
     "child_start_retries",
     "trial_retries",  # a trial lost to infrastructure is flown again, the same trial: a count of events, not a result
+    "lost_attempts",  # and what each lost try was
     "startups",
     "startup_wall_s",
     "workers_setting",

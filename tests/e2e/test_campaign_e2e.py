@@ -207,6 +207,9 @@ def test_killed_companion_is_flown_again_and_ctrl_c_leaves_a_partial_report(tmp_
         assert t0["outcome"] in ("landed", "timeout") and t0["duration_s"] > 5.0, t0  # flown again
         assert t1["outcome"] in ("landed", "timeout") and t1["duration_s"] > 5.0, t1
         assert rep["trial_retries"] == 1
+        (lost,) = rep["lost_attempts"]
+        assert lost["trial"] == 0 and lost["attempt"] == 0 and lost["outcome"] == "child_exited", lost
+        assert "companion" in lost["reason"] and lost["sim_s"] > 0, lost
         # SIGINT while trial 2 is in flight (waited for, not slept for: on a loaded machine a fixed pause
         # can outlast a whole trial)
         in_flight = _wait_phase(zport, {"acquire", "track", "final"}, timeout_s=60)
