@@ -206,6 +206,8 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
         return 1
     for line in out.mismatches:
         print(f"MISMATCH {line}")
+    for line in out.notes:
+        print(f"NOTE {line}")
     verdict = "reproduced" if out.ok else "NOT reproduced"
     print(f"evaluation {out.evaluation}, first {out.trials} trial(s) per condition: {verdict} "
           f"({out.checks} checks, {len(out.mismatches)} mismatches)")  # fmt: skip

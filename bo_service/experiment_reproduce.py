@@ -32,6 +32,7 @@ class ReproduceOutcome:
     trials: int
     checks: int = 0
     mismatches: list[str] = field(default_factory=list)
+    notes: list[str] = field(default_factory=list)  # what may explain a mismatch
 
     @property
     def ok(self) -> bool:
@@ -73,6 +74,21 @@ def compare_trials(
                     )
 
 
+def numerics_note(recorded: dict[str, Any], rebuilt: dict[str, Any]) -> str:
+    """Why retrained weights may differ: the CPU kernel path of the two trainings (msgs.numerics)."""
+    from msgs.numerics import same_path
+
+    a, b = recorded.get("numerics"), rebuilt.get("numerics")
+    verdict = same_path(a, b)
+    if verdict is None:
+        return ("the recorded training does not say which CPU kernel path it took (it predates the 'numerics' "
+                f"field); this one ran on {b.get('cpu') if b else '?'} ({(b or {}).get('torch_cpu_capability')}): "
+                "weights are bit-identical only on the same path")  # fmt: skip
+    if not verdict:
+        return f"different CPU kernel paths: recorded {a}, rebuilt {b}"
+    return f"the same CPU kernel path ({b.get('torch_cpu_capability')}, {b.get('torch_threads')} threads): not a numerics difference"
+
+
 def reproduce(
     root: str | Path, evaluation: int, trials: int | None = None, tol_m: float = 1e-6
 ) -> ReproduceOutcome:
@@ -104,6 +120,11 @@ def reproduce(
         out.checks += 1
         if want is None or got != want:
             out.mismatches.append(f"weights_sha256: recorded {want}, retrained {got}")
+            out.notes.append(
+                numerics_note(
+                    read_json(study.job_dir(evaluation) / "train.json"), read_json(work / "train.json")
+                )
+            )
         flown = {c: campaign_step(rcfg, model, c, work).per_trial for c in scfg.conditions}
     for c in scfg.conditions:
         compare_trials(c, recorded.get(c, []), flown.get(c, []), tol_m, out)

@@ -85,7 +85,10 @@ def ship(root: str | Path, target: str | Path, rebuild: bool = True) -> ShipOutc
         source, _, _ = train_step(scfg, params, work)
         got = read_json(work / "train.json").get("weights_sha256")
         if got != want_weights:
-            out.mismatches.append(f"rebuilt weights_sha256 {got}, recorded {want_weights}")
+            from bo_service.experiment_reproduce import numerics_note
+
+            note = numerics_note(recorded_train, read_json(work / "train.json"))
+            out.mismatches.append(f"rebuilt weights_sha256 {got}, recorded {want_weights} ({note})")
     else:
         source = best  # its file sha256 was checked against results.json above
     if out.mismatches:

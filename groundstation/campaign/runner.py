@@ -35,6 +35,7 @@ from groundstation.campaign.report import (
 from groundstation.campaign.starts import TrialStart, trial_starts
 from groundstation.campaign.trial import Interrupted
 from groundstation.campaign.worker import TrialWorker
+from msgs.numerics import cpu_model
 from msgs.profiling import name_os_thread
 from msgs.provenance import code_version
 
@@ -205,7 +206,8 @@ def run_campaign(
     if versions and code != {k: versions[-1].get(k) for k in code}:
         log.warning("%s: resumed with other code (%s) than its last run (%s); report.json lists both",
                     report_path, code, versions[-1])  # fmt: skip
-    version = {**code, "trials_before": len(st.results)}
+    # the host too: a lockstep trial is bit-identical on the same CPU kernel path, not across CPUs
+    version = {**code, "cpu": cpu_model(), "trials_before": len(st.results)}
     st.provenance = {
         "flight_configs_sha256": flight_configs_sha256(cfg),
         "code_versions": [*versions, version],

@@ -13,6 +13,7 @@ from groundstation.perception.data import load_split
 from groundstation.perception.plots import plot_history
 from groundstation.perception.sensor_augment import SensorAugment
 from groundstation.perception.train import TrainConfig, load_train_config, save_result, train
+from msgs.numerics import numerics_record
 
 log = logging.getLogger(__name__)
 METRIC_KEYS = ("map50", "map50_95", "precision", "recall")
@@ -84,6 +85,7 @@ def run_training(
         "images_per_s": result.images_per_s,
         "wall_time_s": result.wall_time_s,
         "train_config": tcfg.model_dump(mode="json"),
+        "numerics": numerics_record(),  # the CPU kernel path: weights are bit-identical only on the same one
         "history": result.history,
     }
     stem = ckpt.with_suffix("")
