@@ -6,10 +6,16 @@ re-flies one of its evaluations (``bo_service.experiment_cli``).
 ``run`` creates the study (settings from ``configs/study.yaml`` plus flags) or resumes it, and runs to
 a stopping rule. ``--set key=value`` (YAML value, dotted key) overrides any other config field, for
 example ``--set synthetic.noise=binomial``. Exit status (docs/cli.md): 0 done, 1 a job failed, 2 input
-refused before anything was written, 130 interrupted.
+refused before anything was written, 130 interrupted. As a program it first pins the numeric
+libraries' CPU kernel paths (``groundstation.numerics``) for itself and the jobs it starts.
 """
 
 from __future__ import annotations
+
+if __name__ == "__main__":  # before NumPy (GP fits) or any job's library is imported
+    from groundstation.numerics import pin_numerics
+
+    pin_numerics()
 
 import argparse
 import json

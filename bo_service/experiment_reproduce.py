@@ -75,8 +75,8 @@ def compare_trials(
 
 
 def numerics_note(recorded: dict[str, Any], rebuilt: dict[str, Any]) -> str:
-    """Why retrained weights may differ: the CPU kernel path of the two trainings (msgs.numerics)."""
-    from msgs.numerics import same_path
+    """Why retrained weights may differ: the CPU kernel path of the two trainings (groundstation.numerics)."""
+    from groundstation.numerics import same_path
 
     a, b = recorded.get("numerics"), rebuilt.get("numerics")
     verdict = same_path(a, b)

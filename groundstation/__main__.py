@@ -1,11 +1,17 @@
 """``python -m groundstation <command> ...``: one entry point, each command in its own module.
 
 Commands are imported lazily so that, for example, ``launch`` never pays for importing torch.
-Each command module exposes ``main(argv: list[str]) -> int``. Commands that train pin the CPU kernel
-path first (``msgs.numerics``), so a checkpoint rebuilds bit for bit on another x86-64 machine.
+Each command module exposes ``main(argv: list[str]) -> int``. As a program it first pins the CPU
+kernel paths of the numeric libraries at AVX2 for itself and every child (``groundstation.numerics``),
+so that a training or a lockstep campaign takes the same floating-point path on any x86-64 machine.
 """
 
 from __future__ import annotations
+
+if __name__ == "__main__":  # before NumPy, OpenCV, JAX or torch is imported (not when imported in-process)
+    from groundstation.numerics import pin_numerics
+
+    pin_numerics()
 
 import importlib
 import sys
@@ -39,9 +45,6 @@ COMMANDS: dict[str, tuple[str, str]] = {
 }
 
 
-TRAINING_COMMANDS = frozenset({"train", "ensemble", "make-model"})
-
-
 def _usage() -> str:
     width = max(len(n) for n in COMMANDS)
     lines = ["usage: python -m groundstation <command> [options]", "", "commands:"]
@@ -54,10 +57,6 @@ def _command(name: str):
         from groundstation.validate import precheck
 
         precheck(name, rest)  # before the command's imports (torch, Zenoh) and before it starts anything
-        if name in TRAINING_COMMANDS and "torch" not in sys.modules:  # in-process callers already chose
-            from msgs.numerics import pin_training_numerics
-
-            pin_training_numerics()
         module = importlib.import_module(COMMANDS[name][0])
         return int(module.main(rest) or 0)
 

@@ -35,7 +35,7 @@ from groundstation.campaign.report import (
 from groundstation.campaign.starts import TrialStart, trial_starts
 from groundstation.campaign.trial import Interrupted
 from groundstation.campaign.worker import TrialWorker
-from msgs.numerics import cpu_model
+from groundstation.numerics import cpu_model
 from msgs.profiling import name_os_thread
 from msgs.provenance import code_version
 

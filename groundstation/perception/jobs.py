@@ -9,11 +9,11 @@ from pathlib import Path
 import numpy as np
 
 from companion.perception import DetectorConfig, load_detector_config
+from groundstation.numerics import numerics_record
 from groundstation.perception.data import load_split
 from groundstation.perception.plots import plot_history
 from groundstation.perception.sensor_augment import SensorAugment
 from groundstation.perception.train import TrainConfig, load_train_config, save_result, train
-from msgs.numerics import numerics_record
 
 log = logging.getLogger(__name__)
 METRIC_KEYS = ("map50", "map50_95", "precision", "recall")
