@@ -153,7 +153,7 @@ class Child:
             try:
                 self.proc.wait(grace_s)
             except subprocess.TimeoutExpired:
-                log.warning("%s ignored SIGTERM for %.1f s: killing", self.name, grace_s)
+                log.warning("%s had not exited %.1f s after SIGTERM: killing", self.name, grace_s)
         self.kill()
 
     def kill(self) -> None:
