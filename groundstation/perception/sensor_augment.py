@@ -18,7 +18,12 @@ applied to half of the samples (the rest stay clean), at a random amount up to i
   light (one often on a pad: lit pads are what night operations use), a few lamp glows (sodium,
   white, green), read and shot noise in the dark, 8-bit quantisation, then the detector's own low-light
   tone curve (:func:`companion.perception.detector.low_light_lift`), as the companion would see it;
-- ``noise``: Gaussian pixel noise, sigma up to ``14 * noise`` grey levels.
+- ``noise``: Gaussian pixel noise, sigma up to ``14 * noise`` grey levels;
+- ``pad_lights``: at night only (drawn with ``low_light``), the lights a helipad is operated by: on
+  each pad, with probability ``pad_lights``, a ring of 3-7 point lights a side around its touchdown
+  area (mostly green, the TLOF perimeter colour of ICAO Annex 14 Vol II; else white or yellow, FATO
+  lights), sometimes 2-4 white floodlights near its corners, each with a glow. Satellite tiles are
+  taken by day and never show them; a night approach sees little else of a pad in rain.
 
 All work on the square training image at the network input size (BGR uint8).
 """
@@ -35,8 +40,11 @@ import numpy as np
 from companion.perception.detector import low_light_lift
 
 APPLY_PROB = 0.5
-EFFECTS = ("haze", "rain", "blur", "low_light", "noise")
+EFFECTS = ("haze", "rain", "blur", "low_light", "noise", "pad_lights")  # new effects go last (RNG streams)
 NIGHT_WEATHER = ("haze", "rain")  # drawn with low_light, these fall in the dark scene
+NIGHT_ONLY = ("pad_lights",)  # only drawn into the night scene (nothing without low_light)
+PERIMETER_BGR = np.array([[90, 255, 110], [90, 255, 110], [90, 255, 110], [235, 240, 255], [60, 200, 255]],
+                         dtype=np.float32)  # fmt: skip
 LAMP_BGR = np.array([[60, 160, 255], [235, 240, 255], [90, 255, 110]], dtype=np.float32)
 
 
@@ -49,6 +57,7 @@ class SensorAugment:
     blur: float = 0.0
     low_light: float = 0.0
     noise: float = 0.0
+    pad_lights: float = 0.0
 
     def __post_init__(self) -> None:
         for f in fields(self):
@@ -177,6 +186,36 @@ def illumination(size: int, strength: float, rng: np.random.Generator, boxes: np
     return np.minimum(light, 1.0)
 
 
+def pad_light_layer(size: int, strength: float, rng: np.random.Generator, boxes: np.ndarray) -> np.ndarray:
+    """Point lights of the lit pads among ``boxes`` (N,4 px), linear BGR (size, size, 3), no glow yet."""
+    layer = np.zeros((size, size, 3), np.float32)
+    for b in np.asarray(boxes, dtype=np.float64).reshape(-1, 4):
+        if rng.random() >= strength:
+            continue
+        c = (b[:2] + b[2:]) / 2
+        half = (b[2:] - b[:2]) / 2 * rng.uniform(0.75, 1.1)  # on the touchdown area's edge, or just outside
+        colour = PERIMETER_BGR[rng.integers(len(PERIMETER_BGR))] * np.float32(rng.uniform(0.3, 1.0))
+        n = int(rng.integers(3, 8))
+        t = np.linspace(-1.0, 1.0, n)
+        if rng.random() < 0.7:  # a square: n lights on each side
+            pts = np.concatenate([np.stack([t, np.full(n, s)], 1) for s in (-1.0, 1.0)]
+                                 + [np.stack([np.full(n, s), t], 1) for s in (-1.0, 1.0)])  # fmt: skip
+        else:  # a circle
+            a = np.linspace(0.0, 2 * np.pi, 4 * (n - 1), endpoint=False)
+            pts = np.stack([np.cos(a), np.sin(a)], 1)
+        radius = int(rng.integers(1, 3))
+        for p in c + pts * half:
+            cv2.circle(layer, (int(round(p[0])), int(round(p[1]))), radius, tuple(float(v) for v in colour), -1,
+                       cv2.LINE_AA)  # fmt: skip
+        if rng.random() < 0.5:  # floodlights near the corners
+            white = LAMP_BGR[1] * np.float32(rng.uniform(0.5, 1.0))
+            corners = np.array([[-1, -1], [1, -1], [1, 1], [-1, 1]], dtype=np.float64)
+            for p in (c + corners * half * rng.uniform(1.1, 1.6))[: int(rng.integers(2, 5))]:
+                cv2.circle(layer, (int(round(p[0])), int(round(p[1]))), int(rng.integers(1, 4)),
+                           tuple(float(v) for v in white), -1, cv2.LINE_AA)  # fmt: skip
+    return layer
+
+
 def low_light(
     img: np.ndarray,
     strength: float,
@@ -185,9 +224,11 @@ def low_light(
     lift_target: float,
     boxes: np.ndarray | None = None,
     wet: Callable[[np.ndarray], np.ndarray] | None = None,
+    pad_lights: tuple[float, np.random.Generator] | None = None,
 ) -> np.ndarray:
     """Night: the scene dimmed and lit, ``wet`` (the fog and rain drawn for this sample) on the dark
-    linear image, lamp glows, then read and shot noise, 8 bits and the tone curve."""
+    linear image, lamp glows (with ``pad_lights``, (strength, rng), the pads' own lights among them),
+    then read and shot noise, 8 bits and the tone curve."""
     size = img.shape[0]
     light = illumination(
         size, strength, rng, np.zeros((0, 4)) if boxes is None else np.asarray(boxes).reshape(-1, 4)
@@ -200,6 +241,8 @@ def low_light(
         c = tuple(int(v) for v in rng.uniform(0, size, 2))
         colour = LAMP_BGR[rng.integers(len(LAMP_BGR))] * np.float32(rng.uniform(0.3, 1.0))
         cv2.circle(lamps, c, int(rng.integers(1, 4)), tuple(float(v) for v in colour), -1, cv2.LINE_AA)
+    if pad_lights is not None and boxes is not None:
+        lamps += pad_light_layer(size, *pad_lights, np.asarray(boxes).reshape(-1, 4))
     if lamps.any():
         f += lamps + cv2.GaussianBlur(lamps, (0, 0), float(rng.uniform(2, 6))) * np.float32(0.6)
     read = rng.uniform(0.5, 3.0)
@@ -249,11 +292,11 @@ def apply_sensor(
     night = "low_light" in drawn
     weather = {k: v for k, v in drawn.items() if k in NIGHT_WEATHER} if night else {}
     for name, (strength, rng) in drawn.items():
-        if name in weather:
+        if name in weather or name in NIGHT_ONLY:
             continue
         if name == "low_light":
             wet = functools.partial(_night_weather, weather) if weather else None
-            img = low_light(img, strength, rng, lift_below, lift_target, boxes, wet)
+            img = low_light(img, strength, rng, lift_below, lift_target, boxes, wet, drawn.get("pad_lights"))
         else:
             img = {"haze": haze, "rain": rain, "blur": blur, "noise": noise}[name](img, strength, rng)
     return img

@@ -5,7 +5,13 @@ import pytest
 
 from companion.perception.detector import low_light_lift
 from groundstation.dataset.synth import generate_tile
-from groundstation.perception.sensor_augment import EFFECTS, SensorAugment, apply_sensor
+from groundstation.perception.sensor_augment import (
+    EFFECTS,
+    NIGHT_ONLY,
+    SensorAugment,
+    apply_sensor,
+    pad_light_layer,
+)
 
 LIFT = (0.25, 0.45)
 
@@ -51,6 +57,8 @@ def test_effects_are_seeded_per_sample_and_independent_of_each_other(tile):
 def test_each_effect_changes_the_image_and_keeps_uint8(tile):
     img, boxes = tile
     for name in EFFECTS:
+        if name in NIGHT_ONLY:
+            continue  # see test_pad_lights_are_drawn_at_night_only_around_the_pads
         out = _first_applied(img, SensorAugment(**{name: 1.0}), boxes)
         assert out.shape == img.shape and out.dtype == np.uint8, name
 
@@ -128,3 +136,27 @@ def test_rain_streaks_are_many_and_mostly_radial_from_near_the_centre():
         rim = np.concatenate([layer[:32].ravel(), layer[-32:].ravel()]).mean()
         radial += c < rim
     assert radial >= 5
+
+
+def test_pad_lights_are_drawn_at_night_only_around_the_pads(tile):
+    img, boxes = tile
+    for epoch in range(10):  # by day there is nothing to light
+        assert np.array_equal(
+            apply_sensor(img, SensorAugment(pad_lights=1.0), 3, epoch, 0, *LIFT, boxes), img
+        )
+    epoch = _both_drawn(("low_light", "pad_lights"))
+    dark = apply_sensor(img, SensorAugment(low_light=1.0), 3, epoch, 0, *LIFT, boxes)
+    lit = apply_sensor(img, SensorAugment(low_light=1.0, pad_lights=1.0), 3, epoch, 0, *LIFT, boxes)
+    assert lit.dtype == np.uint8 and not np.array_equal(lit, dark)
+    assert np.array_equal(low_light_lift(lit, *LIFT), lit)
+
+    rng = np.random.default_rng(0)
+    box = np.array([[60.0, 70.0, 100.0, 110.0]])
+    layer = pad_light_layer(192, 1.0, rng, box).max(axis=2)
+    ys, xs = np.nonzero(layer > 0)
+    assert len(xs) >= 12  # a ring of lights, not one lamp
+    cx, cy = xs.mean(), ys.mean()
+    assert abs(cx - 80) < 6 and abs(cy - 90) < 6  # centred on the pad
+    r = np.maximum(np.abs(xs - 80), np.abs(ys - 90))
+    assert r.min() >= 6 and r.max() <= 20 * 1.6 + 4  # on its edge (or the floodlights just outside)
+    assert not pad_light_layer(192, 0.0, np.random.default_rng(0), box).any()  # strength 0: no pad lit
