@@ -245,6 +245,11 @@ def reconcile(stored: StudyConfig, requested: dict[str, Any], source: str) -> St
             raise ConfigError(
                 f"{source}: field '{key}' is fixed for this study (stored {node!r}, requested {new!r}); "
                 f"only {sorted(RESUMABLE_FIELDS)} may change on resume"
+                + (
+                    "; this one can be migrated: python -m bo_service migrate"
+                    if key.startswith("acquisition.")
+                    else ""
+                )
             )
         changed[key] = value
     if not changed:
