@@ -95,6 +95,21 @@ def _outcome_table(cfg: ExperimentConfig, analysis: dict[str, Any]) -> list[str]
     return lines
 
 
+def source_label(t: dict[str, Any]) -> str:
+    """A trace row's source; a UCB point moved off an evaluated one (acquisition.min_separation) says so."""
+    return f"{t['source']} (moved)" if t.get("moved_from") else str(t["source"])
+
+
+def migration_lines(migrations: list[dict[str, Any]]) -> list[str]:
+    """One bullet per recorded ``bo_service migrate``: from which evaluation, what changed, why."""
+    out = []
+    for m in migrations:
+        changes = ", ".join(f"`{k}` {old!r} -> {new!r}" for k, (old, new) in m.get("changes", {}).items())
+        out.append(f"- from evaluation {m.get('from_index')}: {changes} (code `{(m.get('code_version') or {}).get('git_commit')}`): "
+                   f"{m.get('reason')}")  # fmt: skip
+    return out
+
+
 def _trace_table(trace: list[dict[str, Any]]) -> list[str]:
     if not trace:
         return ["(no evaluations)"]
@@ -107,7 +122,7 @@ def _trace_table(trace: list[dict[str, Any]]) -> list[str]:
         cells = [f"{v['successes']}/{v['trials']}" for v in t["conditions"].values()]
         gain = "-" if t["acq_gain"] is None else f"{t['acq_gain']:.3f}"
         lines.append(
-            f"| {t['index']} | {t['source']} | {_params(t['params'])} | "
+            f"| {t['index']} | {source_label(t)} | {_params(t['params'])} | "
             + " | ".join(cells)
             + f" | {t['objective']:.2f} | {gain} |"
         )
@@ -173,6 +188,9 @@ def render_markdown(
             + ".",
             "",
         ]  # fmt: skip
+    if analysis.get("migrations"):
+        out += ["Settings changed while the study ran (`bo_service migrate`; earlier suggestions stand as made):", "",
+                *migration_lines(analysis["migrations"]), ""]  # fmt: skip
     out += [f"![{f}]({f})" for f in analysis["figures"]]
     out += ["", "### Trace of evaluations", "", *_trace_table(analysis["trace"]), ""]
     out += [

@@ -14,6 +14,7 @@ from typing import Any
 
 from bo_service.experiment import Experiment, Phase
 from bo_service.experiment_config import ExperimentConfig
+from bo_service.experiment_markdown import migration_lines, source_label
 from bo_service.experiment_report import evaluation_trace, side, wall_times
 from bo_service.journal import write_json_atomic
 
@@ -69,6 +70,7 @@ def progress_json(exp: Experiment, cfg: ExperimentConfig) -> dict[str, Any]:
             for p in (Phase.BASELINE, Phase.VALIDATION)
         },
         "pieces": read_pieces(exp),
+        "migrations": exp.records("migration"),
         "written_unix": time.time(),
     }
 
@@ -117,8 +119,11 @@ def render_progress(cfg: ExperimentConfig, prog: dict[str, Any]) -> str:
         for t in trace:
             cells = [f"{v['successes']}/{v['trials']}" for v in t["conditions"].values()]
             p = t["params"]
-            lines.append(f"| {t['index']} | {t['source']} | {p.get('scale', float('nan')):.3f} | "
+            lines.append(f"| {t['index']} | {source_label(t)} | {p.get('scale', float('nan')):.3f} | "
                          f"{p.get('brightness', float('nan')):.3f} | " + " | ".join(cells) + f" | {t['objective']:.2f} |")  # fmt: skip
+    if prog.get("migrations"):
+        lines += ["", "Settings changed while the study ran (`bo_service migrate`; earlier suggestions stand as made):",
+                  "", *migration_lines(prog["migrations"])]  # fmt: skip
     lines += ["", "## Wall time so far", ""]
     for phase, s in prog["wall_time_s"].items():
         lines.append(f"- {phase}: {s / 60:.1f} min")

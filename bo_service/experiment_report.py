@@ -173,7 +173,7 @@ def evaluation_trace(scfg: StudyConfig, contents: JournalContents) -> list[dict[
         sug = r.suggestion or {}
         rows.append({
             "index": r.index, "source": sug.get("source"), "params": r.params, "objective": r.objective,
-            "acq_gain": sug.get("acq_gain"),
+            "acq_gain": sug.get("acq_gain"), "moved_from": sug.get("moved_from"),
             "conditions": {c: side(v) for c, v in r.conditions.items()},
         })  # fmt: skip
     return rows
@@ -206,6 +206,7 @@ def write_results(exp: Experiment, cfg: ExperimentConfig) -> list[str]:
     analysis = study_analysis(cfg, exp)
     grid = analysis.pop("_grid", None)
     analysis["wall_time_s"] = wall_times(exp, cfg)
+    analysis["migrations"] = exp.records("migration")
     analysis["mcnemar"] = {}
     for c in cfg.conditions:
         analysis["mcnemar"][c] = mcnemar_exact(

@@ -146,6 +146,12 @@ def test_migrating_an_experiment_moves_its_settings_and_study_together(tmp_path,
     cfg = study.settings()
     for e in evals[n:]:
         assert nearest_distance(cfg, e.params, [x.params for x in evals if x.index < e.index]) >= 0.2 - 1e-12
+    for page in ("results.md", "progress.md"):  # the reader is told where the rule changed, and why
+        text = (out / page).read_text()
+        assert f"- from evaluation {n}: `acquisition.min_separation` 0.0 -> 0.2" in text, page
+        assert "common random numbers" in text and ("ucb (moved)" in text) == any(
+            e.suggestion.get("moved_from") for e in evals
+        ), page
     assert main(["migrate", "--out", str(out), "--set", "acquisition.min_separation=0.1", *reason]) == 2
     assert "finished" in capsys.readouterr().err
 
