@@ -134,6 +134,8 @@ def _cmd_status(args: argparse.Namespace) -> int:
         )
     if st["stops"]:
         print(f"last stop: {st['stops'][-1]['reason']}")
+    for m in st["migrations"]:
+        print(f"migrated from evaluation {m['from_index']}: {m['changes']} ({m['reason']})")
     for s in st["skipped_lines"]:
         print(f"journal line {s['line']} skipped: {s['reason']}")
     return 0

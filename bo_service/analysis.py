@@ -95,6 +95,7 @@ def status(study: StudyStore) -> dict[str, Any]:
             "conditions": _condition_rows(contents.baseline),
         },
         "stops": [s.encode() for s in contents.stops],
+        "migrations": [m.encode() for m in contents.migrations],
         "skipped_lines": [{"line": n, "reason": why} for n, why in contents.bad_lines],
         "duplicates_ignored": contents.duplicates,
         "job_time_s_mean": _mean([r.timings["job_s"] for r in contents.evals.values()]),

@@ -88,6 +88,9 @@ def test_migrating_a_study_is_recorded_and_only_its_new_suggestions_follow_it(tm
     cfg = store.settings()
     assert (cfg.acquisition.min_separation, cfg.acquisition.from_index) == (0.3, 5)
     assert [m.reason for m in store.read().migrations] == ["deterministic objective"]
+    from bo_service.analysis import status
+
+    assert [m["from_index"] for m in status(store)["migrations"]] == [5]
     assert migrate(root, {"acquisition.min_separation": 0.3}, "again").record is None  # nothing changes
     with pytest.raises(ConfigError, match="fixed for this study.*can be migrated"):  # never silently
         run_study(root, None, {"acquisition.min_separation": 0.1})
