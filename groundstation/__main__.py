@@ -3,7 +3,7 @@
 Commands are imported lazily so that, for example, ``launch`` never pays for importing torch.
 Each command module exposes ``main(argv: list[str]) -> int``. As a program it first pins the CPU
 kernel paths of the numeric libraries at AVX2 for itself and every child (``groundstation.numerics``),
-so that a training or a lockstep campaign takes the same floating-point path on any x86-64 machine.
+so that trainings and lockstep campaigns take as few machine-dependent kernel choices as the libraries allow.
 """
 
 from __future__ import annotations

@@ -16,8 +16,11 @@ night baseline, same model, landed here 0.89 m off after 63.8 s where the record
 77.35 s. On this machine, lowering one library below AVX2 moves the result: ``ATEN_CPU_CAPABILITY=default``
 or ``ONEDNN_MAX_CPU_ISA=SSE41`` change a fine-tune's weights; ``--xla_cpu_max_isa=SSE4_2`` or OpenCV
 without AVX2 change that night trial (0.68 m, and 0.84 m after 63.4 s), while the AVX2 pins change
-nothing (they are this machine's native path). Whether a machine with AVX-512 then gives the same bits
-has not been measured here (no such machine was at hand): the pins are what should make it so.
+nothing (they are this machine's native path). The pins remove the choices these libraries offer;
+they do not promise the same bits on a CPU of another kind: ONNX Runtime (the companion's detector in
+lockstep) has no setting to cap its kernels, and PyTorch on AVX-512 has been reported to differ from
+AVX2 even with ``ATEN_CPU_CAPABILITY=avx2`` (pytorch/pytorch#155552). No AVX-512 machine was at hand
+to measure it. Hence the record: which CPU ran what.
 
 ``pin_numerics`` sets the pins, for this process and every child it starts, where the CPU is x86-64
 with AVX2; values already in the environment win (a user may pin something else) and
