@@ -418,3 +418,37 @@ def test_every_piece_is_recorded_with_its_code_and_progress_is_written(tmp_path)
     assert (out / "progress.png").stat().st_size > 10_000 and "](progress.png)" in (
         out / "progress.md"
     ).read_text()
+
+
+def test_a_missing_best_checkpoint_is_rebuilt_and_checked_when_the_study_stops(tmp_path, monkeypatch):
+    """A fresh clone lacks study/jobs/*/model.pt (not committed): the study's stop rebuilds the best one
+    into ship/NNNN and checks its weights; a record that does not match stops the piece."""
+    from bo_service.experiment import BEST_MODEL, ExperimentRunner, JobError, open_experiment
+
+    base = tmp_path / "helipad.pt"
+    base.write_text("{}")
+    (tmp_path / "data").mkdir()
+    monkeypatch.setenv("BO_STUB_CALLS", str(tmp_path / "calls.jsonl"))
+    monkeypatch.delenv("BO_STUB_FAIL", raising=False)
+    out = tmp_path / "exp"
+    over = {
+        "objective": "landing", "conditions": ["day"], "model": str(base), "data": str(tmp_path / "data"),
+        "command": [sys.executable, str(STUB)], "validation_trials": 4, "study_trials": 4, "validation_seed": 5,
+        "study_seed": 9, "init_points": 2, "iterations": 1, "step_timeout_s": 60, "analysis.grid_n": 9,
+        "gp.n_restarts": 1,
+    }  # fmt: skip
+    assert run_experiment(out, None, over).finished
+    exp, cfg = open_experiment(out, None, {})
+    k = exp.records("study")[0]["best_evaluation"]
+    want = exp.records("study")[0]["best_model_sha256"]
+    (exp.study.job_dir(k) / "model.pt").unlink()
+    (out / BEST_MODEL).unlink()
+    rec = ExperimentRunner(exp, cfg)._study_record("budget")
+    assert rec["best_model_sha256"] == want and (out / "ship" / f"{k:04d}" / "model.pt").is_file()
+    train = exp.study.job_dir(k) / "train.json"
+    train.write_text(json.dumps({**json.loads(train.read_text()), "weights_sha256": "f" * 64}))
+    import shutil
+
+    shutil.rmtree(out / "ship")
+    with pytest.raises(JobError, match="rebuilt with weights_sha256 0+, the study recorded f+"):
+        ExperimentRunner(exp, cfg)._study_record("budget")
