@@ -315,18 +315,18 @@ class ExperimentRunner:
 
     def _rebuild(self, scfg: Any, index: int, params: dict[str, float], weights_sha: str | None) -> Path:
         """Retrain evaluation ``index`` into ship/NNNN and check its weights against the record."""
-        from bo_service.landing import train_step
+        from bo_service.experiment_reproduce import retrain_evaluation
 
         work = self.exp.root / "ship" / f"{index:04d}"
         log.info("study: evaluation %d's checkpoint is not here; retraining it into %s", index, work)
-        work.mkdir(parents=True, exist_ok=True)
-        ckpt, _, _ = train_step(scfg, params, work)
-        got = read_json(work / "train.json").get("weights_sha256")
-        if weights_sha is None or got != weights_sha:
+        recorded = read_json(self.exp.study.job_dir(index) / "train.json")
+        rt = retrain_evaluation(scfg, params, work, recorded, weights_sha)
+        if not rt.same:
             raise JobError(
-                f"evaluation {index} rebuilt with weights_sha256 {got}, the study recorded {weights_sha}"
+                f"evaluation {index} rebuilt with weights_sha256 {rt.rebuilt_sha}, the study recorded "
+                f"{weights_sha} ({rt.note})"
             )
-        return ckpt
+        return rt.checkpoint
 
     def run(self) -> ExperimentOutcome:
         if not self.campaign_phase(Phase.BASELINE, self.cfg.model, None):

@@ -89,6 +89,36 @@ def numerics_note(recorded: dict[str, Any], rebuilt: dict[str, Any]) -> str:
     return f"the same CPU kernel path ({b.get('torch_cpu_capability')}, {b.get('torch_threads')} threads): not a numerics difference"
 
 
+@dataclass
+class Retrained:
+    """One evaluation's detector trained again, and how its weights compare with the recorded ones."""
+
+    checkpoint: Path
+    recorded_sha: str | None
+    rebuilt_sha: str | None
+    note: str  # why they may differ (numerics_note); empty when they match
+
+    @property
+    def same(self) -> bool:
+        return self.recorded_sha is not None and self.rebuilt_sha == self.recorded_sha
+
+
+def retrain_evaluation(
+    scfg: Any, params: dict[str, float], work: Path, recorded_train: dict[str, Any], want: str | None = None
+) -> Retrained:
+    """Retrain with the study's recorded settings into a fresh ``work`` (``landing.train_step``, as the
+    study ran it) and compare the weights with ``want`` (by default the recorded train report's)."""
+    if work.exists():
+        shutil.rmtree(work)
+    work.mkdir(parents=True)
+    ckpt, _, _ = train_step(scfg, params, work)
+    rebuilt = read_json(work / "train.json")
+    want = recorded_train.get("weights_sha256") if want is None else want
+    got = rebuilt.get("weights_sha256")
+    note = "" if want is not None and got == want else numerics_note(recorded_train, rebuilt)
+    return Retrained(Path(ckpt), want, got, note)
+
+
 def reproduce(
     root: str | Path, evaluation: int, trials: int | None = None, tol_m: float = 1e-6
 ) -> ReproduceOutcome:
@@ -106,25 +136,21 @@ def reproduce(
     rcfg = settings_from_json(data, "reproduce settings")
     out = ReproduceOutcome(evaluation, n)
     work = exp.root / "reproduce" / f"{evaluation:04d}"
-    if work.exists():
-        shutil.rmtree(work)
-    work.mkdir(parents=True)
+    if scfg.objective is ObjectiveKind.SYNTHETIC:
+        if work.exists():
+            shutil.rmtree(work)
+        work.mkdir(parents=True)
     recorded = {c: [t for t in r["per_trial"] if int(t.get("index", t.get("trial", 0))) < n]
                 for c, r in rec.conditions.items()}  # fmt: skip
     if scfg.objective is ObjectiveKind.SYNTHETIC:
         flown = {c: r.per_trial for c, r in synthetic_job(rcfg, rec.params, evaluation + 1).items()}
     else:
-        model, _, _ = train_step(rcfg, rec.params, work)
-        want = read_json(study.job_dir(evaluation) / "train.json").get("weights_sha256")
-        got = read_json(work / "train.json").get("weights_sha256")
+        rt = retrain_evaluation(rcfg, rec.params, work, read_json(study.job_dir(evaluation) / "train.json"))
+        model = rt.checkpoint
         out.checks += 1
-        if want is None or got != want:
-            out.mismatches.append(f"weights_sha256: recorded {want}, retrained {got}")
-            out.notes.append(
-                numerics_note(
-                    read_json(study.job_dir(evaluation) / "train.json"), read_json(work / "train.json")
-                )
-            )
+        if not rt.same:
+            out.mismatches.append(f"weights_sha256: recorded {rt.recorded_sha}, retrained {rt.rebuilt_sha}")
+            out.notes.append(rt.note)
         flown = {c: campaign_step(rcfg, model, c, work).per_trial for c in scfg.conditions}
     for c in scfg.conditions:
         compare_trials(c, recorded.get(c, []), flown.get(c, []), tol_m, out)

@@ -23,7 +23,6 @@ from pathlib import Path
 
 from bo_service.config import ObjectiveKind
 from bo_service.experiment import BEST_MODEL, RESULTS_FILE, Experiment, read_json
-from bo_service.landing import train_step
 
 log = logging.getLogger(__name__)
 
@@ -78,17 +77,14 @@ def ship(root: str | Path, target: str | Path, rebuild: bool = True) -> ShipOutc
         )
     params = {name: float(v) for name, v in results["best_params"].items()}
     if rebuild:
-        work = exp.root / "ship" / f"{k:04d}"
-        if work.exists():
-            shutil.rmtree(work)
-        work.mkdir(parents=True)
-        source, _, _ = train_step(scfg, params, work)
-        got = read_json(work / "train.json").get("weights_sha256")
-        if got != want_weights:
-            from bo_service.experiment_reproduce import numerics_note
+        from bo_service.experiment_reproduce import retrain_evaluation
 
-            note = numerics_note(recorded_train, read_json(work / "train.json"))
-            out.mismatches.append(f"rebuilt weights_sha256 {got}, recorded {want_weights} ({note})")
+        rt = retrain_evaluation(scfg, params, exp.root / "ship" / f"{k:04d}", recorded_train, want_weights)
+        source = rt.checkpoint
+        if not rt.same:
+            out.mismatches.append(
+                f"rebuilt weights_sha256 {rt.rebuilt_sha}, recorded {want_weights} ({rt.note})"
+            )
     else:
         source = best  # its file sha256 was checked against results.json above
     if out.mismatches:
