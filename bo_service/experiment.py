@@ -78,6 +78,15 @@ class Phase(enum.StrEnum):
     REPORT = "report"
 
 
+class Interrupted(KeyboardInterrupt):
+    """A piece stopped by a signal (``experiment`` turns SIGTERM into this, SIGINT is KeyboardInterrupt):
+    the piece is recorded as interrupted and the next invocation redoes the job in flight."""
+
+    def __init__(self, signame: str = "SIGINT"):
+        super().__init__(signame)
+        self.signame = signame
+
+
 @dataclass(frozen=True)
 class ExperimentOutcome:
     finished: bool
@@ -357,13 +366,16 @@ def run_experiment(
     exp, cfg = open_experiment(root, config_path, overrides or {})
     started, t0 = time.time(), time.monotonic()
     runner = ExperimentRunner(exp, cfg)
-    status = "failed"  # a piece killed by a signal writes no line (its finished jobs still count)
+    status = "failed"  # a piece killed by SIGKILL writes no line (its finished jobs still count)
     try:
         outcome = runner.run()
         status = (
             "finished" if outcome.finished else f"stopped at phase {outcome.phase.value} (wall-time budget)"
         )
         return outcome
+    except KeyboardInterrupt as exc:
+        status = f"interrupted ({getattr(exc, 'signame', 'SIGINT')}): the job in flight is redone on resume"
+        raise
     finally:
         append_piece(exp, {
             "started_unix": started, "wall_s": time.monotonic() - t0, "new_jobs": runner.new_jobs,

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import signal
 from pathlib import Path
 from typing import Any
 
@@ -178,15 +179,29 @@ def check(args: argparse.Namespace) -> None:
     checks[args.command](args)
 
 
+def _interrupt(signum: int, _frame: object) -> None:
+    from bo_service.experiment import Interrupted
+
+    raise Interrupted(signal.Signals(signum).name)
+
+
 def cmd_experiment(args: argparse.Namespace) -> int:
     from bo_service.experiment import run_experiment
     from bo_service.landing import JobError
 
+    previous = signal.signal(signal.SIGTERM, _interrupt)  # a polite stop is recorded, as Ctrl-C is
     try:
         outcome = run_experiment(args.out, args.config, overrides(args))
     except JobError as exc:
         print(f"a job failed; rerun 'experiment' to retry it (finished work is kept): {exc}")
         return 1
+    except KeyboardInterrupt as exc:
+        name = getattr(exc, "signame", "SIGINT")
+        print(f"interrupted by {name}: finished work is kept and the job in flight is redone; rerun the same "
+              "command to continue")  # fmt: skip
+        return 128 + int(getattr(signal, name))
+    finally:
+        signal.signal(signal.SIGTERM, previous)
     if outcome.finished:
         print(f"finished: {outcome.new_jobs} new job(s); report {Path(args.out) / 'results.md'}")
     else:

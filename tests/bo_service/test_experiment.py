@@ -188,6 +188,27 @@ def test_kill_mid_phase_then_resume_gives_the_uninterrupted_journal(reference, t
     )
 
 
+def test_sigterm_stops_a_piece_politely_and_the_rest_resumes(reference, tmp_path):
+    """SIGTERM (as Ctrl-C) ends the piece with a recorded 'interrupted' line and exit 143; the job in flight
+    is redone by the next invocation, which gives the uninterrupted journal."""
+    out = tmp_path / "terminated"
+    proc = start_cli(_args(out, 0.3))
+    try:
+        _wait_for(out, KILL_POINTS["study"])
+        os.kill(proc.pid, signal.SIGTERM)
+        text, err = proc.communicate(timeout=30)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == 128 + signal.SIGTERM, err
+    assert "interrupted by SIGTERM" in text
+    pieces = [json.loads(line) for line in (out / "pieces.jsonl").read_text().splitlines()]
+    assert pieces[-1]["status"].startswith("interrupted (SIGTERM)") and pieces[-1]["new_jobs"] > 0
+    assert "interrupted (SIGTERM)" in (out / "progress.md").read_text()
+    assert main(_args(out, 0.3)) == 0
+    assert _journals(out) == _journals(reference)
+
+
 def test_bad_or_changed_settings_are_refused(reference, tmp_path, capsys):
     fresh = tmp_path / "fresh"
     assert main(_args(fresh, 0.0, "--set", "validation_seed=0")) == 2  # study_seed is 0 too
