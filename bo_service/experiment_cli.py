@@ -13,7 +13,7 @@ import signal
 from pathlib import Path
 from typing import Any
 
-from msgs.cli import UsageError, config_refusal, flags_given
+from msgs.cli import ExitCode, UsageError, config_refusal, flags_given
 from msgs.config import ConfigError
 from msgs.inputs import check_condition, check_model, check_out_dir, check_override_keys
 
@@ -199,7 +199,7 @@ def cmd_experiment(args: argparse.Namespace) -> int:
         name = getattr(exc, "signame", "SIGINT")
         print(f"interrupted by {name}: finished work is kept and the job in flight is redone; rerun the same "
               "command to continue")  # fmt: skip
-        return 128 + int(getattr(signal, name))
+        return ExitCode.INTERRUPTED
     finally:
         signal.signal(signal.SIGTERM, previous)
     if outcome.finished:

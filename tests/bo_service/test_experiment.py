@@ -189,7 +189,7 @@ def test_kill_mid_phase_then_resume_gives_the_uninterrupted_journal(reference, t
 
 
 def test_sigterm_stops_a_piece_politely_and_the_rest_resumes(reference, tmp_path):
-    """SIGTERM (as Ctrl-C) ends the piece with a recorded 'interrupted' line and exit 143; the job in flight
+    """SIGTERM (as Ctrl-C) ends the piece with a recorded 'interrupted' line and exit 130; the job in flight
     is redone by the next invocation, which gives the uninterrupted journal."""
     out = tmp_path / "terminated"
     proc = start_cli(_args(out, 0.3))
@@ -200,7 +200,7 @@ def test_sigterm_stops_a_piece_politely_and_the_rest_resumes(reference, tmp_path
     finally:
         if proc.poll() is None:
             proc.kill()
-    assert proc.returncode == 128 + signal.SIGTERM, err
+    assert proc.returncode == 130, err
     assert "interrupted by SIGTERM" in text
     pieces = [json.loads(line) for line in (out / "pieces.jsonl").read_text().splitlines()]
     assert pieces[-1]["status"].startswith("interrupted (SIGTERM)") and pieces[-1]["new_jobs"] > 0
