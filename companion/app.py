@@ -196,8 +196,8 @@ class Runtime:
             summary.update(frames_received=src.stats.received, frames_dropped=src.stats.dropped,
                            frames_before_command=self.frames_before_command,
                            pose_timeouts=self.pose_timeouts, search_frames=self.search_frames,
-                           focus_frames=self.focus_frames,
-                           size_rejected=self.size_rejected)  # fmt: skip
+                           focus_frames=self.focus_frames, size_rejected=self.size_rejected,
+                           stale_poses_skipped=self.link.stale_poses_skipped)  # fmt: skip
         stages = {"loop": self.stages.snapshot()}
         if src is not None and hasattr(src, "stages"):
             stages["camera"] = src.stages.snapshot()
@@ -250,7 +250,9 @@ class Runtime:
                 return why
             if self.startup_cpu_s is None:
                 self.startup_cpu_s = time.process_time()
-            # a new landing starts afresh: no track, and the first frame's dt is nominal
+            # a new landing starts afresh: no track, the first frame's dt is nominal, and its pose is one
+            # received after this command (after a simulator reset, not the state before it)
+            self.link.forget_pose()
             self.sort.reset()
             self.selector.reset()
             self._target = None

@@ -36,6 +36,7 @@ class Telemetry:
 
     connected: bool = False
     attitude_stamp_us: int = -1
+    attitude_count: int = 0  # attitude messages received so far (pose_at's "received after" rule)
     q_wxyz: tuple[float, float, float, float] | None = None
     pos_ned_m: np.ndarray | None = None
     vel_ned_m_s: np.ndarray | None = None
@@ -78,6 +79,8 @@ class AutopilotLink:
         self._tm: TelemetryAsync | None = None
         self.action: ActionAsync | None = None
         self.offboard: OffboardAsync | None = None
+        self._min_attitude_count = 0
+        self.stale_poses_skipped = 0  # frames whose stamp-fresh attitude came before forget_pose
 
     async def connect(self) -> None:
         conf = Configuration.create_with_component_type(ComponentType.COMPANION_COMPUTER)
@@ -149,6 +152,18 @@ class AutopilotLink:
     def _on_attitude(self, q) -> None:
         self.telemetry.q_wxyz = (q.w, q.x, q.y, q.z)
         self.telemetry.attitude_stamp_us = int(q.timestamp_us)
+        self.telemetry.attitude_count += 1
+
+    def forget_pose(self) -> None:
+        """The next ``pose_at`` takes only attitude received from now on, whatever its stamp.
+
+        Called when a landing starts: a simulator reset to a new start puts two states on one instant
+        (the old one, sent before the reset, and the new one, sent with the first frame, both stamped
+        at the reset time), and the stamp alone cannot tell them apart. The old one is sent before the
+        reset is acknowledged, two request round trips ahead of the 'land' that follows it. Without this
+        rule the first frame was sometimes paired with it, when the frame overtook the new state's
+        telemetry: the previous trial's final heading became the new landing's yaw setpoint."""
+        self._min_attitude_count = self.telemetry.attitude_count + 1
 
     def _on_pos_vel(self, pv) -> None:
         p, v = pv.position, pv.velocity
@@ -164,13 +179,19 @@ class AutopilotLink:
         self.telemetry.healthy = bool(h.is_local_position_ok and h.is_home_position_ok)
 
     async def pose_at(self, stamp_us: int, timeout_s: float) -> bool:
-        """Wait until attitude telemetry is stamped at or after ``stamp_us``; False on timeout."""
+        """Wait until attitude telemetry is stamped at or after ``stamp_us`` (and received after the last
+        ``forget_pose``); False on timeout."""
+
+        def stamped() -> bool:
+            return self.telemetry.attitude_stamp_us + TIME_BOOT_RESOLUTION_US > stamp_us
 
         def fresh() -> bool:
-            return self.telemetry.attitude_stamp_us + TIME_BOOT_RESOLUTION_US > stamp_us
+            return self.telemetry.attitude_count >= self._min_attitude_count and stamped()
 
         if fresh():
             return True
+        if stamped():  # the state before a reset, at the frame's stamp: skipped (counted)
+            self.stale_poses_skipped += 1
         try:
             async with self._updated:
                 await asyncio.wait_for(self._updated.wait_for(fresh), timeout_s)
