@@ -62,7 +62,8 @@ class TreeSampler(threading.Thread):
     def run(self) -> None:
         while not self.done.is_set():
             for pid in process_tree(self.root):
-                role = self.roles.setdefault(pid, _role(pid))
+                # read every time: a child caught between fork and exec still shows its parent's command line
+                role = self.roles[pid] = _role(pid)
                 try:
                     tids = os.listdir(f"/proc/{pid}/task")
                 except OSError:
@@ -169,7 +170,7 @@ def run_one(condition: str, workers: int, args: argparse.Namespace, out: Path) -
         sys.exit(f"campaign {condition} with {workers} worker(s) failed ({proc.returncode}):\n{err[-3000:]}")
     rep = json.loads(report.read_text())
     sitl = [json.loads(p.read_text()) for p in sorted((d / "logs").glob("worker*_sitl_stats.json"))]
-    comp = [json.loads(p.read_text()) for p in sorted((d / "logs").glob("worker*_companion_stats.json"))]
+    comp = [json.loads(p.read_text()) for p in sorted((d / "logs").glob("worker*_companion*_stats.json"))]
     frames = sum(int(s.get("frames", {}).get("published", 0)) for s in sitl)
     threads = sampler.by_thread()
     b = budget(threads, sitl, comp)

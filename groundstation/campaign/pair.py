@@ -180,7 +180,7 @@ class Pair:
             "--model",
             self.model,
             "--stats-json",
-            str(self._log_path("companion_stats").with_suffix(".json")),
+            str(self._log_path(self._companion_stats_name()).with_suffix(".json")),
         ]
         comp_cfg = derived_config(
             pc.companion_config,
@@ -192,6 +192,12 @@ class Pair:
             argv += ["--config", comp_cfg]
         argv += list(pc.extra_companion_args)
         self.companion = Child(f"companion{self.worker}", argv, self._log_path("companion"))
+
+    def _companion_stats_name(self) -> str:
+        """One stats file per companion process: workerN_companion_stats.json for the first, then
+        workerN_companion2_stats.json, ... (a restart, e.g. for the confidence probe, keeps the first's)."""
+        n = self.companion_starts
+        return "companion_stats" if n <= 1 else f"companion{n}_stats"
 
     def _sitl_overrides(self) -> dict[str, Any]:
         """The SITL's lockstep overrides, plus a derived camera config when the camera has some."""

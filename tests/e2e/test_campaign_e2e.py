@@ -150,6 +150,8 @@ def test_two_trial_campaign_end_to_end(tmp_path):
     )
     for name in rep["plots"].values():
         assert (tmp_path / name).stat().st_size > 10_000
+    stats = json.loads((tmp_path / "logs" / "worker0_companion_stats.json").read_text())
+    assert stats["frames"] > 0 and stats["stale_poses_skipped"] >= 0
     csv = (tmp_path / rep["trials"][0]["truth_csv"]).read_text().splitlines()
     assert csv[0].startswith("t_trial_s,") and len(csv) > 100
     tlog = mavutil.mavlink_connection(str(tmp_path / rep["trials"][0]["tlog"]))

@@ -46,3 +46,16 @@ def test_override_into_a_scalar_is_refused(tmp_path):
         derived_config(
             None, REPO_ROOT / "configs" / "companion.yaml", {"camera.source.x": 1}, tmp_path / "c.yaml"
         )
+
+
+def test_each_companion_process_of_a_pair_gets_its_own_stats_file(tmp_path):
+    """A pair that restarts its companion (a fresh one for the probe, or after a lost trial) must not let
+    the new process overwrite the stage clocks of the one that flew the trials (benchmarks/campaign.py)."""
+    from groundstation.campaign.pair import Pair
+
+    pair = Pair(load_campaign_config(), 0, tmp_path, "models/helipad.pt")
+    names = []
+    for _ in range(3):
+        pair.companion_starts += 1  # as launch_companion counts each start
+        names.append(pair._companion_stats_name())
+    assert names == ["companion_stats", "companion2_stats", "companion3_stats"]
