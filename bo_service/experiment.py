@@ -297,12 +297,13 @@ class ExperimentRunner:
         model, model_sha, weights_sha = None, None, None
         if self.cfg.objective is ObjectiveKind.LANDING:
             job_dir = study.job_dir(best["index"])
-            weights_sha = read_json(job_dir / "train.json").get("weights_sha256")
+            recorded = read_json(job_dir / "train.json")
+            weights_sha = recorded.get("weights_sha256")
             src = Path(best["model"]) if best.get("model") else job_dir / "model.pt"
             if not src.is_file():
                 src = job_dir / Path(str(best.get("model"))).name
             if not src.is_file():  # checkpoints are not committed: a fresh clone rebuilds it bit for bit
-                src = self._rebuild(scfg, best["index"], best["params"], weights_sha)
+                src = self._rebuild(scfg, best["index"], best["params"], recorded)
             dest = self.exp.root / BEST_MODEL
             dest.parent.mkdir(parents=True, exist_ok=True)
             shutil.copyfile(src, dest)
@@ -322,18 +323,18 @@ class ExperimentRunner:
             "t_unix": time.time(),
         }
 
-    def _rebuild(self, scfg: Any, index: int, params: dict[str, float], weights_sha: str | None) -> Path:
-        """Retrain evaluation ``index`` into ship/NNNN and check its weights against the record."""
+    def _rebuild(self, scfg: Any, index: int, params: dict[str, float], recorded: dict[str, Any]) -> Path:
+        """Retrain evaluation ``index`` into ship/NNNN and check its weights against its recorded
+        train report."""
         from bo_service.experiment_reproduce import retrain_evaluation
 
         work = self.exp.root / "ship" / f"{index:04d}"
         log.info("study: evaluation %d's checkpoint is not here; retraining it into %s", index, work)
-        recorded = read_json(self.exp.study.job_dir(index) / "train.json")
-        rt = retrain_evaluation(scfg, params, work, recorded, weights_sha)
+        rt = retrain_evaluation(scfg, params, work, recorded)
         if not rt.same:
             raise JobError(
                 f"evaluation {index} rebuilt with weights_sha256 {rt.rebuilt_sha}, the study recorded "
-                f"{weights_sha} ({rt.note})"
+                f"{rt.recorded_sha} ({rt.note})"
             )
         return rt.checkpoint
 
