@@ -182,8 +182,10 @@ def _wait_phase(zenoh_port: int, phases: set[str], timeout_s: float) -> str | No
 def test_killed_companion_is_flown_again_and_ctrl_c_leaves_a_partial_report(tmp_path):
     """Kill the companion mid-descent in trial 0: the companion restarts and trial 0 is flown again
     (trial.infra_retries 1), then trial 1; SIGINT during trial 2 stops everything and leaves a valid
-    partial report. (A trial that stays lost is recorded as failed: the hung-companion test.)"""
-    c = Campaign(_cmd(tmp_path, trials=3, workers=1, extra=["probe.enabled=false", "order=index"]))
+    partial report. (A trial that stays lost is recorded as failed: the hung-companion test.) A fourth
+    trial is planned so that the campaign cannot have ended by the time the signal lands, even when
+    trial 2 ends on a loaded machine in the instant between seeing it in flight and signalling."""
+    c = Campaign(_cmd(tmp_path, trials=4, workers=1, extra=["probe.enabled=false", "order=index"]))
     report = tmp_path / "report.json"
     try:
         deadline = time.monotonic() + 150
@@ -218,7 +220,7 @@ def test_killed_companion_is_flown_again_and_ctrl_c_leaves_a_partial_report(tmp_
         before = json.loads(report.read_text())["trials_done"]
         os.killpg(c.proc.pid, signal.SIGINT)
         rc, out = c.wait(timeout_s=60)
-        assert rc == 130, (in_flight, before, out[-2000:])
+        assert rc == 130, f"phase {in_flight}, trials done {before}, exit {rc}; output:\n{out[-6000:]}"
         gone_by = time.monotonic() + 10
         while any(_alive(p) for p in c.pids_seen) and time.monotonic() < gone_by:
             time.sleep(0.1)
@@ -226,6 +228,7 @@ def test_killed_companion_is_flown_again_and_ctrl_c_leaves_a_partial_report(tmp_
     finally:
         c.cleanup()
     rep = json.loads(report.read_text())
-    assert rep["trials_done"] == 2 and rep["unfinished_trials"] == [2] and not rep["complete"]
-    assert "child_exited" not in rep["outcomes"] and sum(rep["outcomes"].values()) == 2
+    done = rep["trials_done"]
+    assert done in (2, 3) and rep["unfinished_trials"] == list(range(done, 4)) and not rep["complete"], rep
+    assert "child_exited" not in rep["outcomes"] and sum(rep["outcomes"].values()) == done
     assert "trial 0 lost to infrastructure (child_exited); flying it again (retry 1 of 1)" in out
