@@ -294,7 +294,7 @@ class ExperimentRunner:
         best = best_record(scfg, contents)
         if best is None:
             raise JobError(f"{study.root}: the study stopped ({stopped}) without an evaluation")
-        model, model_sha, weights_sha = None, None, None
+        model, model_sha, weights_sha, retrained = None, None, None, None
         if self.cfg.objective is ObjectiveKind.LANDING:
             job_dir = study.job_dir(best["index"])
             recorded = read_json(job_dir / "train.json")
@@ -303,7 +303,9 @@ class ExperimentRunner:
             if not src.is_file():
                 src = job_dir / Path(str(best.get("model"))).name
             if not src.is_file():  # checkpoints are not committed: a fresh clone rebuilds it bit for bit
-                src = self._rebuild(scfg, best["index"], best["params"], recorded)
+                src, retrained = self._rebuild(scfg, best["index"], best["params"], recorded)
+                if retrained is not None:
+                    weights_sha = retrained["weights_sha256"]
             dest = self.exp.root / BEST_MODEL
             dest.parent.mkdir(parents=True, exist_ok=True)
             shutil.copyfile(src, dest)
@@ -320,23 +322,40 @@ class ExperimentRunner:
             "best_model": model,
             "best_model_sha256": model_sha,
             "weights_sha256": weights_sha,
+            **({} if retrained is None else {"retrained": retrained}),
             "t_unix": time.time(),
         }
 
-    def _rebuild(self, scfg: Any, index: int, params: dict[str, float], recorded: dict[str, Any]) -> Path:
-        """Retrain evaluation ``index`` into ship/NNNN and check its weights against its recorded
-        train report."""
+    def _rebuild(
+        self, scfg: Any, index: int, params: dict[str, float], recorded: dict[str, Any]
+    ) -> tuple[Path, dict[str, Any] | None]:
+        """Retrain evaluation ``index`` into ship/NNNN and check its weights against its recorded train
+        report. Bit-identical: (checkpoint, None). Weights that differ on the same CPU kernel path, or
+        with no kernel path recorded for the rebuild, stop the piece (JobError). Weights that differ
+        because the study trained it on another kernel path (or one it did not record, before the
+        'numerics' field) are that evaluation's recipe trained again here: (checkpoint, what differs),
+        and the study record, results.md and ``ship`` say so."""
         from bo_service.experiment_reproduce import retrain_evaluation
+        from groundstation.numerics import same_path
 
         work = self.exp.root / "ship" / f"{index:04d}"
         log.info("study: evaluation %d's checkpoint is not here; retraining it into %s", index, work)
         rt = retrain_evaluation(scfg, params, work, recorded)
-        if not rt.same:
-            raise JobError(
-                f"evaluation {index} rebuilt with weights_sha256 {rt.rebuilt_sha}, the study recorded "
-                f"{rt.recorded_sha} ({rt.note})"
-            )
-        return rt.checkpoint
+        if rt.same:
+            return rt.checkpoint, None
+        rebuilt = read_json(work / "train.json")
+        mismatch = (f"evaluation {index} rebuilt with weights_sha256 {rt.rebuilt_sha}, the study recorded "
+                    f"{rt.recorded_sha} ({rt.note})")  # fmt: skip
+        if not rebuilt.get("numerics") or same_path(recorded.get("numerics"), rebuilt["numerics"]):
+            raise JobError(mismatch)
+        log.warning("%s: validating that recipe trained again on this CPU", mismatch)
+        return rt.checkpoint, {
+            "study_weights_sha256": rt.recorded_sha,
+            "weights_sha256": rt.rebuilt_sha,
+            "study_numerics": recorded.get("numerics"),
+            "numerics": rebuilt["numerics"],
+            "note": rt.note,
+        }
 
     def run(self) -> ExperimentOutcome:
         if not self.campaign_phase(Phase.BASELINE, self.cfg.model, None):

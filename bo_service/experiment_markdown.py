@@ -129,6 +129,27 @@ def _trace_table(trace: list[dict[str, Any]]) -> list[str]:
     return lines
 
 
+def _retrained_lines(study: dict[str, Any]) -> list[str]:
+    """The validated model is the best evaluation's recipe trained again, not its own checkpoint."""
+    rt = study.get("retrained")
+    if not rt:
+        return []
+
+    def cpu(n: dict[str, Any] | None) -> str:
+        return (
+            "an unrecorded CPU kernel path" if not n else f"{n.get('cpu')} ({n.get('torch_cpu_capability')})"
+        )
+
+    return [
+        f"**The validated model is evaluation {study['best_evaluation']}'s recipe trained again, not the "
+        f"checkpoint the study flew.** That checkpoint was not kept, and the study trained it on "
+        f"{cpu(rt.get('study_numerics'))}. Training here on {cpu(rt.get('numerics'))} gives weights sha256 "
+        f"{rt['weights_sha256']}, not the study's {rt['study_weights_sha256']}: the same data, seed and "
+        f"settings, another kernel path ({rt.get('note')}).",
+        "",
+    ]
+
+
 def render_markdown(
     cfg: ExperimentConfig, study: dict[str, Any], results: dict[str, Any], analysis: dict[str, Any]
 ) -> str:
@@ -169,6 +190,7 @@ def render_markdown(
         f"(posterior {study['posterior_mean']:.3f} +- {study['posterior_std']:.3f}); paper's shared parameters: "
         f"{_params(PAPER_SHARED_PARAMS)}. Best model sha256 {study['best_model_sha256']}.",
         "",
+        *_retrained_lines(study),
     ]
     if day is not None:
         out += [

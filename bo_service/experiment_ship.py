@@ -70,11 +70,21 @@ def ship(root: str | Path, target: str | Path, rebuild: bool = True) -> ShipOutc
         )
     job_dir = exp.study.job_dir(k)
     recorded_train = read_json(job_dir / "train.json") if (job_dir / "train.json").is_file() else {}
-    if recorded_train.get("weights_sha256") != want_weights:
+    # a best checkpoint retrained on another CPU kernel path than the study's (experiment._rebuild):
+    # the journal holds both weights; ship rebuilds the validated ones
+    retrained = study_rec.get("retrained")
+    study_weights = want_weights if retrained is None else retrained.get("study_weights_sha256")
+    if recorded_train.get("weights_sha256") != study_weights:
         out.mismatches.append(
             f"{job_dir / 'train.json'}: weights_sha256 {recorded_train.get('weights_sha256')}, "
-            f"the journal says {want_weights}"
+            f"the journal says {study_weights}"
         )
+    if retrained is not None:
+        recorded_train = {
+            **recorded_train,
+            "weights_sha256": want_weights,
+            "numerics": retrained.get("numerics"),
+        }
     params = {name: float(v) for name, v in results["best_params"].items()}
     if rebuild:
         from bo_service.experiment_reproduce import retrain_evaluation

@@ -58,6 +58,15 @@ def train(argv: list[str]) -> int:
         "recall": 0.5,
         "weights_sha256": "0" * 64,
         "checkpoint": str(ckpt),
+        # the kernel path record groundstation.numerics writes (one fixed path: this stub's "training")
+        "numerics": {
+            "machine": "x86_64",
+            "cpu": "stub",
+            "env": {},
+            "torch": "stub",
+            "torch_cpu_capability": "STUB",
+            "torch_threads": 1,
+        },
     }
     text = json.dumps(report)
     if _fail_once("train:torn"):

@@ -473,3 +473,62 @@ def test_a_missing_best_checkpoint_is_rebuilt_and_checked_when_the_study_stops(t
     shutil.rmtree(out / "ship")
     with pytest.raises(JobError, match="rebuilt with weights_sha256 0+, the study recorded f+"):
         ExperimentRunner(exp, cfg)._study_record("budget")
+
+
+@pytest.mark.parametrize("study_numerics", [None, {"machine": "x86_64", "cpu": "another", "env": {},
+                                                    "torch": "stub", "torch_cpu_capability": "AVX512",
+                                                    "torch_threads": 1}])  # fmt: skip
+def test_a_best_checkpoint_trained_on_another_kernel_path_is_retrained_here_and_said_so(
+    tmp_path, monkeypatch, study_numerics
+):
+    """The best evaluation trained on another CPU kernel path (or before the path was recorded) cannot
+    be rebuilt bit for bit here: its recipe is trained again, validated, and the study record, results.md
+    and ship all carry both weights; ship rebuilds the validated ones."""
+    from bo_service.experiment import BEST_MODEL, open_experiment
+    from bo_service.experiment_ship import ship
+
+    base = tmp_path / "helipad.pt"
+    base.write_text("{}")
+    (tmp_path / "data").mkdir()
+    monkeypatch.setenv("BO_STUB_CALLS", str(tmp_path / "calls.jsonl"))
+    monkeypatch.delenv("BO_STUB_FAIL", raising=False)
+    out = tmp_path / "exp"
+    over = {
+        "objective": "landing", "conditions": ["day"], "model": str(base), "data": str(tmp_path / "data"),
+        "command": [sys.executable, str(STUB)], "validation_trials": 4, "study_trials": 4, "validation_seed": 5,
+        "study_seed": 9, "init_points": 2, "iterations": 1, "step_timeout_s": 60, "analysis.grid_n": 9,
+        "gp.n_restarts": 1,
+    }  # fmt: skip
+    assert run_experiment(out, None, over).finished
+    # as if the study had been flown elsewhere: no checkpoint kept, and the best one's train report names
+    # another kernel path (or none); the journal is taken back to the study's end
+    journal = out / "journal.jsonl"
+    kept = [line for line in journal.read_text().splitlines()
+            if json.loads(line).get("type") == "campaign" and json.loads(line).get("phase") == "baseline"]  # fmt: skip
+    journal.write_text("".join(f"{line}\n" for line in kept))
+    exp, _cfg = open_experiment(out, None, {})
+    from bo_service.analysis import best_record
+
+    k = best_record(exp.study.settings(), exp.study.read())["index"]
+    for ckpt in exp.study.root.glob("jobs/*/model.pt"):
+        ckpt.unlink()
+    (out / BEST_MODEL).unlink()
+    train = exp.study.job_dir(k) / "train.json"
+    recorded = {**json.loads(train.read_text()), "weights_sha256": "f" * 64}
+    if study_numerics is None:
+        recorded.pop("numerics")
+    else:
+        recorded["numerics"] = study_numerics
+    train.write_text(json.dumps(recorded))
+    assert run_experiment(out, None, over).finished
+    (rec,) = exp.records("study")
+    assert rec["retrained"]["study_weights_sha256"] == "f" * 64
+    assert rec["weights_sha256"] == rec["retrained"]["weights_sha256"] == "0" * 64
+    assert rec["retrained"]["study_numerics"] == study_numerics
+    assert (out / BEST_MODEL).read_bytes() == (out / "ship" / f"{k:04d}" / "model.pt").read_bytes()
+    md = (out / "results.md").read_text()
+    assert f"evaluation {k}'s recipe trained again" in md and "f" * 64 in md and "0" * 64 in md
+    shipped = tmp_path / "shipped.pt"
+    outcome = ship(out, shipped)
+    assert outcome.ok, outcome.mismatches
+    assert shipped.read_bytes() == (out / BEST_MODEL).read_bytes()
