@@ -135,7 +135,8 @@ def render_progress(cfg: ExperimentConfig, prog: dict[str, Any]) -> str:
         when = time.strftime("%Y-%m-%d %H:%M", time.gmtime(p.get("started_unix", 0)))
         dirty = " (with uncommitted changes)" if p.get("git_dirty") else ""
         lines.append(f"- {when} UTC, {p.get('wall_s', 0) / 60:.0f} min, commit `{p.get('git_commit')}`{dirty}: "
-                     f"{p.get('new_jobs', 0)} new job(s), {p.get('status')}")  # fmt: skip
+                     f"{p.get('new_jobs', 0)} new job(s), {p.get('status')}"
+                     + (f" (line written by hand: {p['written_by_hand']})" if p.get("written_by_hand") else ""))  # fmt: skip
     return "\n".join(lines) + "\n"
 
 

@@ -439,6 +439,16 @@ def test_every_piece_is_recorded_with_its_code_and_progress_is_written(tmp_path)
     assert (out / "progress.png").stat().st_size > 10_000 and "](progress.png)" in (
         out / "progress.md"
     ).read_text()
+    # a line put back by hand (its piece's own was lost) says so on the page
+    from bo_service.experiment import Experiment
+    from bo_service.experiment_config import experiment_from_json
+    from bo_service.experiment_progress import progress_json, render_progress
+
+    with (out / "pieces.jsonl").open("a") as f:
+        f.write(json.dumps({**pieces[0], "written_by_hand": "lost in a checkout"}) + "\n")
+    exp = Experiment(out)
+    cfg = experiment_from_json(json.loads(exp.settings_path.read_text()), str(exp.settings_path))
+    assert "(line written by hand: lost in a checkout)" in render_progress(cfg, progress_json(exp, cfg))
 
 
 def test_a_missing_best_checkpoint_is_rebuilt_and_checked_when_the_study_stops(tmp_path, monkeypatch):
