@@ -95,6 +95,75 @@ def _outcome_table(cfg: ExperimentConfig, analysis: dict[str, Any]) -> list[str]
     return lines
 
 
+KIND_TEXT = {
+    "held_at_search_height": "timed out holding at the {h:.0f} m search height (nothing tracked down from there)",
+    "timeout_elsewhere": "timed out away from the search height (on the way down or up)",
+    "landed_off_pad": "touched down outside the success radius",
+}
+
+
+def _failure_text(f: dict[str, Any]) -> str:
+    h = f.get("search_height_m") or 0.0
+    parts = [
+        f"{n} {KIND_TEXT.get(k, 'ended as ' + k).format(h=h)}"
+        for k, n in sorted(f["kinds"].items(), key=lambda kv: -kv[1])
+    ]
+    share = f.get("search_frame_share")
+    return "; ".join(parts) + (
+        "" if share is None else f"; the companion spent {share:.1%} of its frames searching"
+    )
+
+
+def _failing_part(f: dict[str, Any]) -> str:
+    """The part of the loop that fails, read off where most failed trials ended."""
+    kinds, failed = f["kinds"], f["failed"]
+    if kinds.get("held_at_search_height", 0) * 2 >= failed:
+        return "detection: the pad is not found from the search height"
+    if kinds.get("landed_off_pad", 0) * 2 >= failed:
+        return "the final approach: touchdowns off the pad (control, or a false detection followed down)"
+    if kinds.get("timeout_elsewhere", 0) * 2 >= failed:
+        return (
+            "the descent: trials run out of time between the search height and the ground (tracking or speed)"
+        )
+    return "no single part (the outcomes table above has them all)"
+
+
+def _miss_lines(cfg: ExperimentConfig, results: dict[str, Any], analysis: dict[str, Any]) -> list[str]:
+    """For every missed target: the figures, and the part that fails (issue 15, targets)."""
+    out = []
+    for c in cfg.conditions:
+        after = results["conditions"][c]["after_bo"]
+        rate, target = after["successes"] / after["trials"], TARGET_SUCCESS.get(c)
+        if target is not None and rate < target:
+            f = analysis.get("failures", {}).get(c, {}).get("validation")
+            why = (
+                ""
+                if not f or not f["failed"]
+                else f": {f['failed']} failed ({_failure_text(f)}). The part that fails: {_failing_part(f)}"
+            )
+            out.append(
+                f"- **{c}, landing {rate:.0%} ({after['successes']}/{after['trials']}) against >= {target:.0%}**{why}."
+            )
+        probe, ptarget = analysis["probe"][c]["validation"], TARGET_CONFIDENCE.get(c)
+        if ptarget is not None and probe and probe[PROBE_STAT] < ptarget:
+            out.append(
+                f"- **{c}, probe confidence {probe[PROBE_STAT]:.0%} ({PROBE_STAT}; max {probe['max']:.0%}) against >= "
+                f"{ptarget:.0%}**: the probe hovers at {tuple(probe['start_ned_m'])} and scores detection alone, so "
+                "what fails is detection at that height (the landing itself searches from lower down)."
+            )
+    if not out:
+        return []
+    return [
+        "## Targets missed, and why",
+        "",
+        *out,
+        "",
+        "Where detection fails, band by band and condition by condition, and what was measured against it: "
+        'docs/performance.md, "Where perception fails" and "Night rain by augmentation" (issue 14).',
+        "",
+    ]
+
+
 def source_label(t: dict[str, Any]) -> str:
     """A trace row's source; a UCB point moved off an evaluated one (acquisition.min_separation) says so."""
     return f"{t['source']} (moved)" if t.get("moved_from") else str(t["source"])
@@ -183,6 +252,7 @@ def render_markdown(
         "",
         *_outcome_table(cfg, analysis),
         "",
+        *_miss_lines(cfg, results, analysis),
         "## Study",
         "",
         f"Stopped: {study['stopped']} after {study['evaluations']} evaluations. Best (highest posterior mean "

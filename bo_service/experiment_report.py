@@ -74,6 +74,60 @@ def _probe_value(rec: dict[str, Any]) -> float | None:
     return None if not probe else float(probe[PROBE_STAT])
 
 
+SEARCH_BAND_M = 3.0  # a timeout that ends this close to the search height was still searching
+
+
+def failure_kinds(exp: Experiment, rec: dict[str, Any]) -> dict[str, Any]:
+    """Where one campaign's failed trials ended, from its report and the companion's stats beside it:
+    ``held_at_search_height`` (timed out within SEARCH_BAND_M of ``mission.search_height_m``: nothing was
+    tracked down from there, wherever it was over the town), ``timeout_elsewhere`` (timed out on the way down or up),
+    ``landed_off_pad`` (touched down outside the success radius) and any other outcome by name; and
+    ``search_frame_share``, the companion's frames spent in the search (nothing tracked) over all."""
+    import yaml
+
+    if not rec["result"].get("report"):  # a synthetic campaign: its journal rows are all there is
+        report_path, report = exp.root / "-", {"trials": rec["result"].get("per_trial") or []}
+    else:
+        report_path = exp.root / rec["result"]["report"]
+        report = read_json(report_path)
+    out_dir = report_path.with_suffix("")
+    search_h = None
+    for cfg_path in sorted(out_dir.glob("configs/worker*_companion.yaml")):
+        search_h = float(
+            (yaml.safe_load(cfg_path.read_text()) or {}).get("mission", {}).get("search_height_m")
+        )
+        break
+    kinds: dict[str, int] = {}
+    for t in report.get("trials") or []:
+        if not isinstance(t, dict):
+            t = {"success": bool(t), "outcome": "unrecorded"}
+        if t.get("success"):
+            continue
+        outcome = str(t.get("outcome") or "unrecorded")
+        if outcome == "timeout":
+            height = -float(t["final_pos_ned_m"][2]) if t.get("final_pos_ned_m") else None
+            searching = (
+                search_h is not None and height is not None and abs(height - search_h) <= SEARCH_BAND_M
+            )
+            kind = "held_at_search_height" if searching else "timeout_elsewhere"
+        elif outcome == "landed":
+            kind = "landed_off_pad"
+        else:
+            kind = outcome
+        kinds[kind] = kinds.get(kind, 0) + 1
+    frames = searching_frames = 0
+    for stats_path in sorted(out_dir.glob("logs/worker*_companion_stats.json")):
+        st = read_json(stats_path)
+        frames += int(st.get("frames") or 0)
+        searching_frames += int(st.get("search_frames") or 0)
+    return {
+        "failed": sum(kinds.values()),
+        "kinds": kinds,
+        "search_height_m": search_h,
+        "search_frame_share": searching_frames / frames if frames else None,
+    }
+
+
 def results_json(exp: Experiment, cfg: ExperimentConfig) -> dict[str, Any]:
     """The issue's schema, exactly."""
     study = exp.records("study")[0]
@@ -215,6 +269,8 @@ def write_results(exp: Experiment, cfg: ExperimentConfig) -> list[str]:
     analysis["probe"] = {c: {p.value: exp.campaign(p, c)["probe"] for p in (Phase.BASELINE, Phase.VALIDATION)}
                          for c in cfg.conditions}  # fmt: skip
     analysis["outcomes"] = {c: {p.value: exp.campaign(p, c)["outcomes"] for p in (Phase.BASELINE, Phase.VALIDATION)}
+                            for c in cfg.conditions}  # fmt: skip
+    analysis["failures"] = {c: {p.value: failure_kinds(exp, exp.campaign(p, c)) for p in (Phase.BASELINE, Phase.VALIDATION)}
                             for c in cfg.conditions}  # fmt: skip
     figures = draw(exp, grid) if grid is not None else []
     analysis["figures"] = figures

@@ -15,7 +15,7 @@ import pytest
 
 from bo_service.__main__ import main
 from bo_service.experiment import run_experiment
-from bo_service.experiment_report import mcnemar_exact, side
+from bo_service.experiment_report import TARGET_SUCCESS, mcnemar_exact, side
 from bo_service.runner import StopReason
 from tests.bo_service.cli_helpers import REPO, STUB, cli_env, journal_records, start_cli
 
@@ -126,6 +126,12 @@ def test_synthetic_protocol_end_to_end_and_schema(reference, capsys):
     )
     md = (reference / "results.md").read_text()
     assert "| day | 50% -> 70% |" in md and "McNemar" in md and "## Wall time per phase" in md
+    missed = [
+        c for c in CONDITIONS if results["conditions"][c]["after_bo"]["successes"] / N_VAL < TARGET_SUCCESS[c]
+    ]
+    assert ("## Targets missed, and why" in md) == bool(missed)
+    for c in missed:
+        assert f"- **{c}, landing " in md
     for c in CONDITIONS:
         assert (reference / "plots" / f"posterior_{c}.png").stat().st_size > 10_000
         assert f"plots/contour_{c}.png" in md
@@ -542,3 +548,43 @@ def test_a_best_checkpoint_trained_on_another_kernel_path_is_retrained_here_and_
     outcome = ship(out, shipped)
     assert outcome.ok, outcome.mismatches
     assert shipped.read_bytes() == (out / BEST_MODEL).read_bytes()
+
+
+def test_where_failed_trials_end_names_the_part_that_fails(tmp_path):
+    """A campaign's failed trials sorted by where they ended (the report and the companion's files beside
+    it), and the part of the loop results.md names for a missed target."""
+    from bo_service.experiment import Experiment
+    from bo_service.experiment_markdown import _failing_part, _failure_text
+    from bo_service.experiment_report import failure_kinds
+
+    exp = Experiment(tmp_path)
+    out = tmp_path / "validation" / "night_rain" / "campaign_night_rain"
+    (out / "configs").mkdir(parents=True)
+    (out / "logs").mkdir()
+    (out / "configs" / "worker0_companion.yaml").write_text("mission:\n  search_height_m: 60.0\n")
+    for w, (frames, search) in enumerate([(1000, 990), (1000, 1000)]):
+        (out / "logs" / f"worker{w}_companion_stats.json").write_text(
+            json.dumps({"frames": frames, "search_frames": search})
+        )
+    trials = [
+        {"success": True, "outcome": "landed", "final_pos_ned_m": [0, 0, 0]},
+        *({"success": False, "outcome": "timeout", "final_pos_ned_m": [5, 5, -60.4]} for _ in range(3)),
+        {"success": False, "outcome": "timeout", "final_pos_ned_m": [5, 5, -30.0]},
+        {"success": False, "outcome": "landed", "final_pos_ned_m": [9, 0, 0]},
+        {"success": False, "outcome": "crash"},
+    ]
+    report = out.with_suffix(".json")
+    report.write_text(json.dumps({"trials": trials, "success_radius_xy_m": 1.0}))
+    f = failure_kinds(exp, {"result": {"report": str(report.relative_to(tmp_path))}})
+    assert (
+        f["failed"] == 6 and f["search_height_m"] == 60.0 and f["search_frame_share"] == pytest.approx(0.995)
+    )
+    assert f["kinds"] == {"held_at_search_height": 3, "timeout_elsewhere": 1, "landed_off_pad": 1, "crash": 1}
+    assert _failing_part(f).startswith("detection")
+    text = _failure_text(f)
+    assert text.startswith("3 timed out holding at the 60 m search height") and "1 ended as crash" in text
+    assert "99.5% of its frames searching" in text
+    assert _failing_part({"failed": 2, "kinds": {"landed_off_pad": 2}}).startswith("the final approach")
+    assert _failing_part({"failed": 3, "kinds": {"timeout_elsewhere": 2, "crash": 1}}).startswith(
+        "the descent"
+    )
