@@ -457,11 +457,8 @@ def test_every_piece_is_recorded_with_its_code_and_progress_is_written(tmp_path)
     assert "(line written by hand: lost in a checkout)" in render_progress(cfg, progress_json(exp, cfg))
 
 
-def test_a_missing_best_checkpoint_is_rebuilt_and_checked_when_the_study_stops(tmp_path, monkeypatch):
-    """A fresh clone lacks study/jobs/*/model.pt (not committed): the study's stop rebuilds the best one
-    into ship/NNNN and checks its weights; a record that does not match stops the piece."""
-    from bo_service.experiment import BEST_MODEL, ExperimentRunner, JobError, open_experiment
-
+def _stub_landing_experiment(tmp_path: Path, monkeypatch) -> tuple[Path, dict]:
+    """A day-only landing experiment on the ground-station stub (its folder and its settings)."""
     base = tmp_path / "helipad.pt"
     base.write_text("{}")
     (tmp_path / "data").mkdir()
@@ -474,6 +471,15 @@ def test_a_missing_best_checkpoint_is_rebuilt_and_checked_when_the_study_stops(t
         "study_seed": 9, "init_points": 2, "iterations": 1, "step_timeout_s": 60, "analysis.grid_n": 9,
         "gp.n_restarts": 1,
     }  # fmt: skip
+    return out, over
+
+
+def test_a_missing_best_checkpoint_is_rebuilt_and_checked_when_the_study_stops(tmp_path, monkeypatch):
+    """A fresh clone lacks study/jobs/*/model.pt (not committed): the study's stop rebuilds the best one
+    into ship/NNNN and checks its weights; a record that does not match stops the piece."""
+    from bo_service.experiment import BEST_MODEL, ExperimentRunner, JobError, open_experiment
+
+    out, over = _stub_landing_experiment(tmp_path, monkeypatch)
     assert run_experiment(out, None, over).finished
     exp, cfg = open_experiment(out, None, {})
     k = exp.records("study")[0]["best_evaluation"]
@@ -503,18 +509,7 @@ def test_a_best_checkpoint_trained_on_another_kernel_path_is_retrained_here_and_
     from bo_service.experiment import BEST_MODEL, open_experiment
     from bo_service.experiment_ship import ship
 
-    base = tmp_path / "helipad.pt"
-    base.write_text("{}")
-    (tmp_path / "data").mkdir()
-    monkeypatch.setenv("BO_STUB_CALLS", str(tmp_path / "calls.jsonl"))
-    monkeypatch.delenv("BO_STUB_FAIL", raising=False)
-    out = tmp_path / "exp"
-    over = {
-        "objective": "landing", "conditions": ["day"], "model": str(base), "data": str(tmp_path / "data"),
-        "command": [sys.executable, str(STUB)], "validation_trials": 4, "study_trials": 4, "validation_seed": 5,
-        "study_seed": 9, "init_points": 2, "iterations": 1, "step_timeout_s": 60, "analysis.grid_n": 9,
-        "gp.n_restarts": 1,
-    }  # fmt: skip
+    out, over = _stub_landing_experiment(tmp_path, monkeypatch)
     assert run_experiment(out, None, over).finished
     # as if the study had been flown elsewhere: no checkpoint kept, and the best one's train report names
     # another kernel path (or none); the journal is taken back to the study's end
