@@ -302,7 +302,7 @@ class ExperimentRunner:
             src = Path(best["model"]) if best.get("model") else job_dir / "model.pt"
             if not src.is_file():
                 src = job_dir / Path(str(best.get("model"))).name
-            if not src.is_file():  # checkpoints are not committed: a fresh clone rebuilds it bit for bit
+            if not src.is_file():  # checkpoints are not committed: a fresh clone rebuilds it (_rebuild)
                 src, retrained = self._rebuild(scfg, best["index"], best["params"], recorded)
                 if retrained is not None:
                     weights_sha = retrained["weights_sha256"]
