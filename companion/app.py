@@ -29,6 +29,7 @@ from companion.config import CompanionConfig
 from companion.control.geometry import yaw_of
 from companion.mission import IDLE_TICK_PHASES, Action, Decision, Mission, Perception, VehicleView
 from companion.perception.boxes import size_plausible
+from companion.perception.integrate import DarkFrameIntegrator, Shot
 from companion.tracking import Sort, TargetSelector, Track
 from msgs import (
     CompanionCommand,
@@ -148,6 +149,10 @@ class Runtime:
         self.search_frames = 0  # frames that went through the search step
         self.focus_frames = 0  # of those, the ones searched around the tracked target (detector.search_focus)
         self.size_rejected = 0  # detections ignored for a size no pad of pad_side_m has at that height
+        d = cfg.detector  # dark frames from a still camera: detect on the integration of the last N
+        self.integrator = DarkFrameIntegrator(
+            d.integrate_frames, d.integrate_dark_below, d.integrate_max_shift_px, d.integrate_white
+        )
         self._target: Track | None = None  # the previous frame's target
         self.startup_cpu_s: float | None = None  # process CPU when the first 'land' was taken
 
@@ -197,6 +202,7 @@ class Runtime:
                            frames_before_command=self.frames_before_command,
                            pose_timeouts=self.pose_timeouts, search_frames=self.search_frames,
                            focus_frames=self.focus_frames, size_rejected=self.size_rejected,
+                           integrated_frames=self.integrator.integrated,
                            stale_poses_skipped=self.link.stale_poses_skipped)  # fmt: skip
         stages = {"loop": self.stages.snapshot()}
         if src is not None and hasattr(src, "stages"):
@@ -324,10 +330,11 @@ class Runtime:
             return self.cfg.camera.nominal_period_s
         return (frame.stamp_us - last) * 1e-6
 
-    def _detect(self, image_bgr: np.ndarray, search: bool = False, focus=None):
-        """Vision thread: the detector (or the search step, around ``focus`` if given), its thread CPU
-        counted as the ``detect`` stage."""
+    def _detect(self, shot: Shot, k, search: bool = False, focus=None):
+        """Vision thread: the dark-frame integration (``detector.integrate_frames``), then the detector
+        (or the search step, around ``focus`` if given), their thread CPU counted as the ``detect`` stage."""
         with self.stages.stage("detect"):
+            image_bgr, _ = self.integrator.push(shot, k)
             return self.search.detect(image_bgr, focus) if search else self.detector.detect(image_bgr)
 
     def _focus(self, search: bool):
@@ -359,13 +366,15 @@ class Runtime:
             self.pose_timeouts += 1
             log.debug("frame %d: no telemetry at its stamp yet; using the newest", frame.seq)
         t1 = time.monotonic()
+        view = self.link.telemetry.view(self.cfg.link.camera_above_range_zero_m)
+        shot = Shot(frame.image_bgr, view.pos_ned_m, view.q_wxyz, view.height_m)
         try:
             search = self._searching()
             focus = self._focus(search)
             self.search_frames += search
             self.focus_frames += focus is not None
             dets = await asyncio.get_running_loop().run_in_executor(
-                self.vision, self._detect, frame.image_bgr, search, focus
+                self.vision, self._detect, shot, frame.intrinsics, search, focus
             )
             self.latency.stage_s["pose_wait"].append(t1 - t0)
             self.latency.stage_s["detect"].append(time.monotonic() - t1)
@@ -373,7 +382,7 @@ class Runtime:
             log.exception("frame %d: detector failed", frame.seq)
             return Perception(frame=True, camera_stale=False, detector_ok=False, intrinsics=frame.intrinsics)
         c = self.cfg.detector
-        height_m = self.link.telemetry.view(self.cfg.link.camera_above_range_zero_m).height_m
+        height_m = view.height_m
         confident = [d for d in dets if d.confidence >= c.min_confidence]
         keep = [
             (d.box_xyxy_px, d.confidence, d.box_std_px)

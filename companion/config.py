@@ -100,6 +100,28 @@ class DetectorConfig(FrozenConfig):
         "looks at the whole frame plus one crop of the tiles' size centred on it: 2 network inputs instead "
         "of 1 + search_tiles^2; with nothing tracked it searches all the tiles",
     )
+    integrate_frames: int = Field(
+        0,
+        ge=0,
+        le=15,
+        description="dark frames from a nearly still camera: detect on the per-pixel median of the last N "
+        "frames, contrast-stretched (companion/perception/integrate.py; rain streaks and noise change per "
+        "frame, the pad does not); odd N, 0 = off",
+    )
+    integrate_dark_below: float = Field(
+        0.25, gt=0, lt=1, description="integrate only frames darker than this mean max(B, G, R) in [0, 1]"
+    )
+    integrate_max_shift_px: float = Field(
+        40.0,
+        ge=0,
+        le=500,
+        description="the frames are aligned on the ground plane from the vehicle's poses at them; integrate "
+        "only while the view moved less than this over the window (larger motions smear what the poses "
+        "get wrong) [px]",
+    )
+    integrate_white: float = Field(
+        0.6, gt=0, le=1, description="the integrated frame's 99th brightness percentile is stretched to this"
+    )
     runtime: Literal["torch", "onnx"] = Field(
         "torch",
         description="inference runtime for a .pt checkpoint: torch, or onnx (the same weights "
@@ -111,6 +133,8 @@ class DetectorConfig(FrozenConfig):
     def _search_tiles_valid(self) -> DetectorConfig:
         if self.search_tiles == 1:
             raise ValueError("search_tiles must be 0 (off) or >= 2 (1 is the plain detector)")
+        if self.integrate_frames > 1 and self.integrate_frames % 2 == 0:
+            raise ValueError(f"integrate_frames must be 0 (off) or odd, got {self.integrate_frames}")
         return self
 
 

@@ -41,6 +41,7 @@ def evaluate_sitl(
     world_seed: int | None,
     search_tiles: int = 1,
     search_conf: float | None = None,
+    integrate_frames: int = 0,
 ) -> dict:
     """Score SITL frames per condition and band (see sitl_frames) and print the recall, precision and
     confidence tables; returns the report's ``sitl_frames`` and ``world_seed``."""
@@ -53,10 +54,13 @@ def evaluate_sitl(
         from companion.perception.tiled import TiledDetector
 
         det = TiledDetector(det, search_tiles, conf_threshold=search_conf)
-    sitl = evaluate_on_sitl_frames(det, conds, frames_per_band, seed, world_seed=world_seed)
+    sitl = evaluate_on_sitl_frames(
+        det, conds, frames_per_band, seed, world_seed=world_seed, integrate_frames=integrate_frames
+    )
     layout = load_world_config().seed if world_seed is None else world_seed
     tiled = f", search tiling {search_tiles}x{search_tiles} + whole frame" if search_tiles > 1 else ""
-    print(f"SITL frames, town layout {layout}, {frames_per_band} frames per band, seed {seed}{tiled}")
+    held = f", dark frames integrated over {integrate_frames}" if integrate_frames > 1 else ""
+    print(f"SITL frames, town layout {layout}, {frames_per_band} frames per band, seed {seed}{tiled}{held}")
     for key in ("recall", "precision", "false_per_frame", "mean_confidence"):
         print(format_table(sitl, key, probe=key == "mean_confidence") + "\n")
     return {
@@ -66,6 +70,7 @@ def evaluate_sitl(
         "sitl_frames_per_band": frames_per_band,
         "search_tiles": search_tiles,
         "search_conf": search_conf,
+        "integrate_frames": integrate_frames,
     }
 
 
@@ -97,6 +102,13 @@ def main(argv: list[str]) -> int:
         default=None,
         help="score floor of the search step (default: the model's)",
     )
+    p.add_argument(
+        "--integrate-frames",
+        type=int,
+        default=0,
+        help="SITL frames: hold each pose for N camera frames and detect on the companion's dark-frame "
+        "integration of them (odd N; 0 = single frames)",
+    )
     p.add_argument("--split", default="val", choices=("train", "val"))
     p.add_argument("--report", default=None, help="write the metrics JSON here")
     p.add_argument("--config", default=str(DEFAULT_TRAIN_CONFIG), help="training config (thresholds)")
@@ -117,6 +129,7 @@ def main(argv: list[str]) -> int:
             args.world_seed,
             args.search_tiles,
             args.search_conf,
+            args.integrate_frames,
         )
         plot = args.plot or (str(Path(args.report).with_suffix(".recall.png")) if args.report else None)
         if plot:

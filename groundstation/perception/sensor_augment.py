@@ -23,7 +23,10 @@ applied to half of the samples (the rest stay clean), at a random amount up to i
   each pad, with probability ``pad_lights``, a ring of 3-7 point lights a side around its touchdown
   area (mostly green, the TLOF perimeter colour of ICAO Annex 14 Vol II; else white or yellow, FATO
   lights), sometimes 2-4 white floodlights near its corners, each with a glow. Satellite tiles are
-  taken by day and never show them; a night approach sees little else of a pad in rain.
+  taken by day and never show them; a night approach sees little else of a pad in rain;
+- ``stretch``: at night only, the companion's dark-frame integration as the detector receives it
+  (companion/perception/integrate.py): the dark frame contrast-stretched before the tone curve, blended
+  in at a random amount (0.5-1 x ``stretch``) with the unstretched one.
 
 All work on the square training image at the network input size (BGR uint8).
 """
@@ -38,11 +41,20 @@ import cv2
 import numpy as np
 
 from companion.perception.detector import low_light_lift
+from companion.perception.integrate import INTEGRATE_WHITE, contrast_stretch
 
 APPLY_PROB = 0.5
-EFFECTS = ("haze", "rain", "blur", "low_light", "noise", "pad_lights")  # new effects go last (RNG streams)
+EFFECTS = (
+    "haze",
+    "rain",
+    "blur",
+    "low_light",
+    "noise",
+    "pad_lights",
+    "stretch",
+)  # new ones last (RNG streams)
 NIGHT_WEATHER = ("haze", "rain")  # drawn with low_light, these fall in the dark scene
-NIGHT_ONLY = ("pad_lights",)  # only drawn into the night scene (nothing without low_light)
+NIGHT_ONLY = ("pad_lights", "stretch")  # only drawn into the night scene (nothing without low_light)
 PERIMETER_BGR = np.array([[90, 255, 110], [90, 255, 110], [90, 255, 110], [235, 240, 255], [60, 200, 255]],
                          dtype=np.float32)  # fmt: skip
 LAMP_BGR = np.array([[60, 160, 255], [235, 240, 255], [90, 255, 110]], dtype=np.float32)
@@ -58,6 +70,7 @@ class SensorAugment:
     low_light: float = 0.0
     noise: float = 0.0
     pad_lights: float = 0.0
+    stretch: float = 0.0
 
     def __post_init__(self) -> None:
         for f in fields(self):
@@ -225,6 +238,7 @@ def low_light(
     boxes: np.ndarray | None = None,
     wet: Callable[[np.ndarray], np.ndarray] | None = None,
     pad_lights: tuple[float, np.random.Generator] | None = None,
+    stretch: tuple[float, np.random.Generator] | None = None,
 ) -> np.ndarray:
     """Night: the scene dimmed and lit, ``wet`` (the fog and rain drawn for this sample) on the dark
     linear image, lamp glows (with ``pad_lights``, (strength, rng), the pads' own lights among them),
@@ -249,6 +263,10 @@ def low_light(
     shot = np.sqrt(np.maximum(f, 0.0) * np.float32(rng.uniform(0.05, 0.4)))
     f += rng.normal(0.0, 1.0, f.shape).astype(np.float32) * (np.float32(read) + shot)
     dark = np.clip(np.rint(f), 0, 255).astype(np.uint8)
+    if stretch is not None:
+        amount = np.float32(stretch[0] * stretch[1].uniform(0.5, 1.0))
+        full = contrast_stretch(dark, INTEGRATE_WHITE).astype(np.float32)
+        dark = np.clip(np.rint(dark * (1 - amount) + full * amount), 0, 255).astype(np.uint8)
     return low_light_lift(dark, lift_below, lift_target)
 
 
@@ -296,7 +314,8 @@ def apply_sensor(
             continue
         if name == "low_light":
             wet = functools.partial(_night_weather, weather) if weather else None
-            img = low_light(img, strength, rng, lift_below, lift_target, boxes, wet, drawn.get("pad_lights"))
+            img = low_light(img, strength, rng, lift_below, lift_target, boxes, wet, drawn.get("pad_lights"),
+                            drawn.get("stretch"))  # fmt: skip
         else:
             img = {"haze": haze, "rain": rain, "blur": blur, "noise": noise}[name](img, strength, rng)
     return img

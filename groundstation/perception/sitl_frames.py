@@ -107,7 +107,24 @@ def _detect(detector, image_bgr: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return np.asarray(boxes, dtype=np.float64).reshape(-1, 4), np.asarray(scores, dtype=np.float64)
 
 
-def probe_confidence(detector, cam, n_frames: int = PROBE_FRAMES) -> dict:
+def still_view(cam, pos_ned_m: np.ndarray, quat_wxyz: np.ndarray, t_s: float, integrator=None):
+    """(frame, image to detect on) at one pose: the camera's frame at ``t_s``; with an ``integrator``
+    (:class:`companion.perception.integrate.DarkFrameIntegrator`), what it makes of the camera's
+    consecutive frames up to that one from the same still pose (at the camera's rate, ending at ``t_s``)."""
+    if integrator is None or not integrator.enabled:
+        frame = cam.render(pos_ned_m, quat_wxyz, np.zeros(3), np.zeros(3), t_s)
+        return frame, frame.image_bgr
+    from companion.perception.integrate import Shot
+
+    h = float(-pos_ned_m[2])
+    q = tuple(float(v) for v in quat_wxyz)
+    for j in range(integrator.frames - 1, -1, -1):
+        frame = cam.render(pos_ned_m, quat_wxyz, np.zeros(3), np.zeros(3), t_s - j / cam.rate_hz)
+        image, _ = integrator.push(Shot(frame.image_bgr, pos_ned_m, q, h), cam.pinhole)
+    return frame, image
+
+
+def probe_confidence(detector, cam, n_frames: int = PROBE_FRAMES, integrator=None) -> dict:
     """The paper's probe: the pad's detection confidence seen from (40, 40, -120 m), level, heading 0."""
     from sitl.camera import euler_to_quat  # deferred: see the module docstring
 
@@ -115,9 +132,9 @@ def probe_confidence(detector, cam, n_frames: int = PROBE_FRAMES) -> dict:
     pos = np.array(PROBE_POS_NED_M)
     confs, fps, box = [], 0, None
     for k in range(n_frames):
-        frame = cam.render(pos, q, np.zeros(3), np.zeros(3), 0.1 * k)
+        frame, image = still_view(cam, pos, q, _pose_time_s(k, cam, integrator), integrator)
         box = frame.pad_box_px
-        found, conf, fp = score_frame(*_detect(detector, frame.image_bgr), box, box is not None)
+        found, conf, fp = score_frame(*_detect(detector, image), box, box is not None)
         confs.append(conf)
         fps += fp
     return {
@@ -137,10 +154,14 @@ def evaluate_on_sitl_frames(
     bands_m: tuple[tuple[float, float], ...] = ALTITUDE_BANDS_M,
     world_seed: int | None = None,
     probe: bool = True,
+    integrate_frames: int = 0,
 ) -> dict:
     """{condition: {band: summary, 'all': summary, 'probe': probe}}; summary as :meth:`_Tally.summary`.
 
     ``world_seed`` overrides configs/world.yaml's layout seed (None keeps the project's town).
+    ``integrate_frames`` N > 1: each pose is held for N camera frames and the detector looks at what the
+    companion's dark-frame integration (companion/perception/integrate.py, its default settings) makes
+    of them; frames that are not dark pass unchanged, as in flight.
     """
     from sitl.camera import Camera, euler_to_quat  # deferred: see the module docstring
 
@@ -150,19 +171,20 @@ def evaluate_on_sitl_frames(
     for cond in conditions:
         cam.set_condition(cond, seed)
         per_band, total = {}, _Tally()
+        integrator = _integrator(integrate_frames)
         for band in bands_m:
             tally = _Tally()
             for k, (pos, yaw) in enumerate(sample_poses(frames_per_band, band, seed)):
                 q = euler_to_quat(0.0, 0.0, yaw)
-                frame = cam.render(pos, q, np.zeros(3), np.zeros(3), 0.1 * k)
+                frame, image = still_view(cam, pos, q, _pose_time_s(k, cam, integrator), integrator)
                 counted = visible_fraction(cam, pos, q, frame.pad_box_px) >= MIN_VISIBLE_FRACTION
-                found, conf, fp = score_frame(*_detect(detector, frame.image_bgr), frame.pad_box_px, counted)
+                found, conf, fp = score_frame(*_detect(detector, image), frame.pad_box_px, counted)
                 tally.add(counted, found, conf, fp)
                 total.add(counted, found, conf, fp)
             per_band[band_name(band)] = tally.summary()
         per_band["all"] = total.summary()
         if probe:
-            per_band["probe"] = probe_confidence(detector, cam)
+            per_band["probe"] = probe_confidence(detector, cam, integrator=_integrator(integrate_frames))
         results[cond] = per_band
         log.info(
             "SITL frames %s: recall %.2f, precision %.2f, mean confidence %.2f",
@@ -172,6 +194,26 @@ def evaluate_on_sitl_frames(
             per_band["all"]["mean_confidence"],
         )
     return results
+
+
+def _integrator(frames: int):
+    """The companion's dark-frame integration with its default settings, None when ``frames`` <= 1."""
+    if frames <= 1:
+        return None
+    from companion.config import DetectorConfig as CompanionDetectorConfig
+    from companion.perception.integrate import DarkFrameIntegrator
+
+    d = CompanionDetectorConfig()
+    return DarkFrameIntegrator(frames, d.integrate_dark_below, d.integrate_max_shift_px, d.integrate_white)
+
+
+def _pose_time_s(k: int, cam, integrator) -> float:
+    """Camera time of pose k's (last) frame: 0.1 k s for single frames; integrated poses take N frames
+    each, one after the other, so no two poses share a frame time."""
+    if integrator is None:
+        return 0.1 * k
+    n = integrator.frames
+    return (k * n + n - 1) / cam.rate_hz
 
 
 def format_table(results: dict, key: str = "recall", probe: bool = False) -> str:

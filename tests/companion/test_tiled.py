@@ -118,6 +118,7 @@ def test_a_tracked_target_is_searched_through_one_crop_around_it(detector):
 def test_the_companion_focuses_only_when_asked_and_a_target_is_tracked(detector):
     from companion.app import Runtime
     from companion.config import load_companion_config
+    from companion.perception.integrate import Shot
     from companion.tracking import Track
 
     small = Track(1, (100.0, 100.0, 130.0, 130.0), 0.9, None, True, 0)
@@ -132,7 +133,8 @@ def test_the_companion_focuses_only_when_asked_and_a_target_is_tracked(detector)
         assert rt._focus(True) is None  # nothing tracked: all the tiles
         rt._target = small
         assert rt._focus(True) == (100.0, 100.0, 130.0, 130.0) and rt._focus(False) is None
-        dets = rt._detect(np.zeros((448, 448, 3), np.uint8), True, rt._focus(True))
+        shot = Shot(np.zeros((448, 448, 3), np.uint8), None, None, None)
+        dets = rt._detect(shot, 224.0, True, rt._focus(True))
         assert isinstance(dets, list)
     finally:
         rt.vision.shutdown()

@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 
 from companion.perception.detector import low_light_lift
+from companion.perception.integrate import INTEGRATE_WHITE
 from groundstation.dataset.synth import generate_tile
 from groundstation.perception.sensor_augment import (
     EFFECTS,
@@ -160,3 +161,18 @@ def test_pad_lights_are_drawn_at_night_only_around_the_pads(tile):
     r = np.maximum(np.abs(xs - 80), np.abs(ys - 90))
     assert r.min() >= 6 and r.max() <= 20 * 1.6 + 4  # on its edge (or the floodlights just outside)
     assert not pad_light_layer(192, 0.0, np.random.default_rng(0), box).any()  # strength 0: no pad lit
+
+
+def test_the_stretch_is_drawn_at_night_only_and_moves_the_dark_frame_toward_the_integration_s_levels(tile):
+    img, boxes = tile
+    for epoch in range(10):  # by day there is no dark frame to stretch
+        assert np.array_equal(apply_sensor(img, SensorAugment(stretch=1.0), 3, epoch, 0, *LIFT, boxes), img)
+    epoch = _both_drawn(("low_light", "stretch"))
+    # no tone curve (lift_below 0), to see the levels the stretch leaves
+    plain = apply_sensor(img, SensorAugment(low_light=1.0), 3, epoch, 0, 0.0, 0.45, boxes).max(axis=2)
+    wide = apply_sensor(img, SensorAugment(low_light=1.0, stretch=1.0), 3, epoch, 0, 0.0, 0.45, boxes).max(
+        axis=2
+    )
+    white = 255 * INTEGRATE_WHITE
+    assert np.percentile(wide, 1) <= np.percentile(plain, 1)
+    assert abs(np.percentile(wide, 99) - white) < abs(np.percentile(plain, 99) - white)
