@@ -119,6 +119,18 @@ def retrain_evaluation(
     return Retrained(Path(ckpt), want, got, note)
 
 
+def flown_companion_config(job_dir: Path, conditions) -> Path | None:
+    """The effective companion config an evaluation's campaigns wrote (``campaign_<c>/configs/``), if kept.
+
+    Every field is written out, so a re-flight with it keeps the settings of the day even after the
+    repository's defaults change (a field added since reads as its default: off, for new features)."""
+    for c in conditions:
+        p = job_dir / f"campaign_{c}" / "configs" / "worker0_companion.yaml"
+        if p.is_file():
+            return p.resolve()
+    return None
+
+
 def reproduce(
     root: str | Path, evaluation: int, trials: int | None = None, tol_m: float = 1e-6
 ) -> ReproduceOutcome:
@@ -133,6 +145,11 @@ def reproduce(
         raise ValueError(f"--trials {n}: evaluation {evaluation} flew {scfg.trials} trials per condition")
     data = settings_to_json(scfg)
     data["trials"] = n
+    flown_with = flown_companion_config(study.job_dir(evaluation), scfg.conditions)
+    if flown_with is not None:  # re-fly with the companion settings the evaluation flew, not today's defaults
+        data["landing"]["campaign_extra_args"] = [
+            *data["landing"]["campaign_extra_args"], "--set", f"processes.companion_config={flown_with}"
+        ]  # fmt: skip
     rcfg = settings_from_json(data, "reproduce settings")
     out = ReproduceOutcome(evaluation, n)
     work = exp.root / "reproduce" / f"{evaluation:04d}"

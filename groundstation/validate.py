@@ -246,6 +246,9 @@ def check_evaluate_cmd(args: Any) -> None:
     if args.sitl is not None:
         check_conditions("--sitl", [c.strip() for c in args.sitl.split(",") if c.strip()])
         check_range("--sitl-frames-per-band", args.sitl_frames_per_band, 1, 1000)
+    n = getattr(args, "integrate_frames", 0)
+    if n > 1 and n % 2 == 0 or not 0 <= n <= 15:
+        raise UsageError("--integrate-frames", n, "0 (single frames) or an odd number up to 15")
     check_seed("--seed", args.seed)
     check_yaml_file("--config", args.config)
     if args.report:
@@ -392,6 +395,7 @@ def precheck_evaluate(argv: list[str]) -> None:
     ap.add_argument("--sitl")
     ap.add_argument("--sitl-frames-per-band", type=int, default=6)
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--integrate-frames", type=int, default=0)
     ap.add_argument("--split", default="val", choices=("train", "val"))
     ap.add_argument("--report")
     ap.add_argument("--config")

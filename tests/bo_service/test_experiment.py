@@ -305,6 +305,15 @@ def test_landing_protocol_through_the_ground_station_stub(tmp_path, monkeypatch,
     again = [json.loads(line) for line in calls.read_text().splitlines()][n_calls:]
     assert [a[0] for a in again] == ["train", "campaign", "campaign"]
     assert {flag(a, "--trials") for a in again if a[0] == "campaign"} == {"3"}
+    assert not any("--set" in a for a in again)  # the stub's campaigns wrote no configs to re-fly with
+    # a real campaign writes its effective companion config; reproduce flies with it, not today's defaults
+    flown = out / "study" / "jobs" / f"{k:04d}" / "campaign_night" / "configs" / "worker0_companion.yaml"
+    flown.parent.mkdir(parents=True)
+    flown.write_text("detector: {min_confidence: 0.25}\n")
+    n_calls = len(calls.read_text().splitlines())
+    assert main(["reproduce", "--out", str(out), "--evaluation", str(k), "--trials", "3"]) == 0
+    again = [json.loads(line) for line in calls.read_text().splitlines()][n_calls:]
+    assert all(flag(a, "--set") == f"processes.companion_config={flown.resolve()}" for a in again[1:])
 
     # ship: the best evaluation retrained (one more train call), installed with its provenance
     shipped = tmp_path / "models" / "robust.pt"

@@ -116,3 +116,26 @@ def test_a_held_out_town_layout_keeps_the_pad_and_changes_the_frames(tmp_path):
     assert out["world_seed"] == 11
     assert set(out["sitl_frames"]["day"]) == BANDS | {"all", "probe"}
     assert (tmp_path / "r.png").stat().st_size > 0
+
+
+def test_dark_frame_integration_finds_the_pad_in_night_rain_where_single_frames_do_not(tmp_path):
+    """The companion's dark-frame integration on still poses (5 consecutive camera frames each): the
+    night-weather fine-tune finds the pad at 20-80 m in night rain in more frames than from one frame."""
+    argv = ["--model", "models/helipad_robust.pt", "--sitl", "night_rain", "--sitl-frames-per-band", "8"]
+    found = {}
+    for n in (0, 5):
+        report = tmp_path / f"i{n}.json"
+        assert main([*argv, "--integrate-frames", str(n), "--report", str(report)]) == 0
+        out = json.loads(report.read_text())
+        assert out["integrate_frames"] == n
+        bands = [out["sitl_frames"]["night_rain"][band_name(b)] for b in ALTITUDE_BANDS_M[1:4]]
+        found[n] = sum(b["recall"] * b["frames_in_view"] for b in bands)
+    assert found[5] >= found[0] + 3
+
+
+def test_an_even_integration_window_is_refused(capsys):
+    from groundstation.validate import precheck_evaluate
+    from msgs.cli import UsageError
+
+    with pytest.raises(UsageError, match="--integrate-frames"):
+        precheck_evaluate(["--model", "models/helipad.pt", "--sitl", "night", "--integrate-frames", "4"])
