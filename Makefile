@@ -35,17 +35,19 @@ model: setup
 	$(PY) -m groundstation make-model
 
 # The paper's protocol (docs/experiment.md), resumable: rerun to continue, e.g.
-# make experiment EXPERIMENT_ARGS="--max-wall-time-s 3600"
+# make experiment EXPERIMENT_ARGS="--max-wall-time-s 3600"; a new run into a fresh folder:
+# make experiment EXPERIMENT_DIR=experiments/paper2
 EXPERIMENT_ARGS ?=
+EXPERIMENT_DIR ?= experiments/paper
 experiment: setup
 	test -f out/data/synth_n500_s0/meta.json || $(PY) -m groundstation dataset synth --n 500 --seed 0 --out out/data/synth_n500_s0 --no-progress
-	$(PY) -m bo_service experiment --out experiments/paper $(EXPERIMENT_ARGS)
+	$(PY) -m bo_service experiment --out $(EXPERIMENT_DIR) $(EXPERIMENT_ARGS)
 
 # The finished experiment's validated model, retrained bit for bit and installed for the companion
-# (docs/experiment.md, "Shipping the better model"); refused until experiments/paper/results.json exists.
+# (docs/experiment.md, "Shipping the better model"); refused until $(EXPERIMENT_DIR)/results.json exists.
 robust-model: setup
 	test -f out/data/synth_n500_s0/meta.json || $(PY) -m groundstation dataset synth --n 500 --seed 0 --out out/data/synth_n500_s0 --no-progress
-	$(PY) -m bo_service ship --out experiments/paper --to models/helipad_robust.pt
+	$(PY) -m bo_service ship --out $(EXPERIMENT_DIR) --to models/helipad_robust.pt
 
 clean:
 	rm -rf $(VENV) out .pytest_cache .ruff_cache
