@@ -25,7 +25,9 @@ sys.path[0] = str(Path(__file__).resolve().parents[1])
 import numpy as np  # noqa: E402
 import torch  # noqa: E402
 
+from companion.control.geometry import Intrinsics, euler_to_quat  # noqa: E402
 from companion.perception import Detector, HelipadNet, load_detector  # noqa: E402
+from companion.perception.integrate import DarkFrameIntegrator, Shot  # noqa: E402
 from companion.perception.model import cell_centres, flatten_outputs  # noqa: E402
 from companion.perception.tiled import TiledDetector  # noqa: E402
 from groundstation.dataset.synth import generate_tile  # noqa: E402
@@ -64,6 +66,26 @@ def latency_ms(det, threads: int, n: int = 60) -> tuple[float, float, float]:
         ts.append((time.perf_counter() - t0) * 1e3)
     cpu_ms = (time.process_time() - cpu0) * 1e3 / n
     return float(np.percentile(ts, 50)), float(np.percentile(ts, 99)), cpu_ms
+
+
+def integration_ms(frames: int = 5, n: int = 60) -> tuple[float, float]:
+    """Wall p50 and mean thread CPU (ms) of the dark-frame integration of a 448 x 448 frame: 4 ground-plane
+    warps, the median of 5 and the stretch, with the vehicle drifting, turning and sinking a little."""
+    rng = np.random.default_rng(0)
+    k = Intrinsics(224.0, 224.0, 224.0, 224.0, 448, 448)
+    integ = DarkFrameIntegrator(frames, dark_below=0.25, max_shift_px=1e9)
+    imgs = [rng.integers(0, 60, (448, 448, 3), dtype=np.uint8) for _ in range(8)]
+    ts, cpu = [], 0.0
+    for i in range(n + frames):
+        shot = Shot(imgs[i % 8], np.array([0.05 * i, 0.0, -60.0 + 0.02 * i]), euler_to_quat(0.0, 0.01, 0.002 * i),
+                    60.0 - 0.02 * i)  # fmt: skip
+        t0, c0 = time.perf_counter(), time.thread_time()
+        _, integrated = integ.push(shot, k)
+        if i >= frames:
+            assert integrated
+            ts.append(time.perf_counter() - t0)
+            cpu += time.thread_time() - c0
+    return 1e3 * float(np.percentile(ts, 50)), 1e3 * cpu / n
 
 
 def train_images_per_s(cfg, data, steps: int = 6) -> float:
@@ -128,6 +150,7 @@ def main() -> int:
         if isinstance(det, Detector)
         else (0, 0, 0)
     )
+    integ_p50, integ_cpu = integration_ms()
     ensure_synth(Path(args.data), DEFAULT_N_TILES, 0)
     tcfg = load_train_config()
     val = load_split(args.data, "val", det.cfg.input_size_px)
@@ -159,6 +182,8 @@ def main() -> int:
         "search_focus_latency_ms_p50_2threads": focus_p50,
         "search_focus_latency_ms_p99_2threads": focus_p99,
         "search_focus_cpu_ms_per_frame_2threads": focus_cpu,
+        "integrate_5_latency_ms_p50": integ_p50,
+        "integrate_5_cpu_ms_per_frame": integ_cpu,
         "synthetic_val": {**acc, "n_images": len(val)},
         "sitl_frames": sitl,
     }
@@ -173,6 +198,10 @@ def main() -> int:
     print(
         f"search step (whole frame + 2x2 crops, one batch of 5): p50 {search_p50:.1f} ms / p99 {search_p99:.1f} ms "
         f"(2 threads) = x{search_p50 / p50:.2f} the tracking detector; {1000 / max(search_p50, 1e-9):.0f} frames/s"
+    )
+    print(
+        f"dark-frame integration (4 ground-plane warps, median of 5, stretch; before the detector, dark "
+        f"frames only): p50 {integ_p50:.1f} ms, {integ_cpu:.1f} ms CPU a frame"
     )
     print(
         f"search around a tracked target (whole frame + 1 crop, detector.search_focus): p50 {focus_p50:.1f} ms, "
