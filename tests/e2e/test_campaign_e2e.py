@@ -36,7 +36,7 @@ NEAR = [
 ]
 
 
-def _cmd(out: Path, trials: int, workers: int, extra: list[str] = ()) -> list[str]:
+def _cmd(out: Path, trials: int, workers: int, extra: list[str] = (), condition: str = "day") -> list[str]:
     cmd = [
         sys.executable,
         "-m",
@@ -45,7 +45,7 @@ def _cmd(out: Path, trials: int, workers: int, extra: list[str] = ()) -> list[st
         "--trials",
         str(trials),
         "--condition",
-        "day",
+        condition,
         "--seed",
         "3",
         "--model",
@@ -121,8 +121,9 @@ def _alive(pid: int) -> bool:
 
 def test_two_trial_campaign_end_to_end(tmp_path):
     """A 2-trial lockstep campaign runs every trial to a real end, scores it from truth, reads the
-    confidence at the extreme start, plots, and records each trial's GCS link as a readable .tlog."""
-    c = Campaign(_cmd(tmp_path, trials=2, workers=1))
+    confidence at the extreme start, plots, and records each trial's GCS link as a readable .tlog. At
+    night, so the companion's dark-frame integration runs in the real loop, on the real poses."""
+    c = Campaign(_cmd(tmp_path, trials=2, workers=1, condition="night"))
     try:
         rc, out = c.wait(timeout_s=240)
     finally:
@@ -152,6 +153,8 @@ def test_two_trial_campaign_end_to_end(tmp_path):
         assert (tmp_path / name).stat().st_size > 10_000
     stats = json.loads((tmp_path / "logs" / "worker0_companion_stats.json").read_text())
     assert stats["frames"] > 0 and stats["stale_poses_skipped"] >= 0
+    # dark frames from a nearly still camera (configs/companion.yaml: integrate_frames 5) were integrated
+    assert 0 < stats["integrated_frames"] <= stats["frames"], stats
     csv = (tmp_path / rep["trials"][0]["truth_csv"]).read_text().splitlines()
     assert csv[0].startswith("t_trial_s,") and len(csv) > 100
     tlog = mavutil.mavlink_connection(str(tmp_path / rep["trials"][0]["tlog"]))
