@@ -14,6 +14,10 @@ from pydantic import Field, model_validator
 from msgs.config import FrozenConfig, load_config
 
 DEFAULT_CONFIG_PATH = Path(__file__).resolve().parent.parent / "configs" / "companion.yaml"
+# The detector the companion, campaigns, launch and the demo fly unless told otherwise: the experiment's
+# validated fine-tune (docs/experiment.md, "Shipping the better model"). The base model it was retrained
+# from, models/helipad.pt, stays the experiment's baseline and the start of every fine-tune.
+DEFAULT_MODEL = "models/helipad_robust.pt"
 
 
 class LinkConfig(FrozenConfig):
@@ -56,7 +60,7 @@ class CameraConfig(FrozenConfig):
 
 
 class DetectorConfig(FrozenConfig):
-    model_path: str = Field("models/helipad.pt", description="checkpoint (.pt) or ensemble directory")
+    model_path: str = Field(DEFAULT_MODEL, description="checkpoint (.pt) or ensemble directory")
     min_confidence: float = Field(0.25, ge=0, le=1, description="detections below this are ignored")
     num_threads: int = Field(
         1, ge=1, le=64, description="torch threads for inference; 1 on a shared 2-core computer (2 spin)"

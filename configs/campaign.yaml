@@ -5,7 +5,7 @@ condition: day
 seed: 0
 workers: auto              # SITL+companion pairs: auto = one per CPU core (the fastest on 2 cores), or 1-10
 clock: lockstep            # realtime | lockstep (lockstep: faster than real time and bit-reproducible)
-model: models/helipad.pt
+model: models/helipad_robust.pt   # the companion's default detector (companion.config.DEFAULT_MODEL)
 out_dir: out/campaign
 first_instance: 0          # worker k runs instance first_instance+k (keys vtol/{instance+1}); ports are always free ones
 progress: true

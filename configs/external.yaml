@@ -14,7 +14,7 @@ max_consecutive_failures: 3  # stop the run cleanly after this many failed trial
 pad_offset_ned_m: [0.0, 0.0, 0.0]
 condition: day
 seed: 0
-model: models/helipad.pt
+model: models/helipad_robust.pt   # the companion's default detector (companion.config.DEFAULT_MODEL)
 companion_config: null
 land_timeout_s: 150.0
 ready_timeout_s: 180.0

@@ -10,6 +10,7 @@ import argparse
 import logging
 from pathlib import Path
 
+from companion.config import DEFAULT_MODEL
 from groundstation.campaign.cli import run, workers_arg
 from groundstation.campaign.config import load_campaign_config
 from msgs.cli import config_refusal
@@ -26,7 +27,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--conditions", nargs="+", default=list(DEFAULT_CONDITIONS))
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--workers", type=workers_arg, default="auto", help="pairs per campaign (default: auto)")
-    ap.add_argument("--model", default="models/helipad.pt")
+    ap.add_argument("--model", default=DEFAULT_MODEL)
     ap.add_argument("--out", default="out/demo")
     args = ap.parse_args(argv)
     logging.basicConfig(level=logging.WARNING, format="%(levelname)s %(name)s: %(message)s")

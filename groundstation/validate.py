@@ -12,6 +12,7 @@ from typing import Any
 
 import yaml
 
+from companion.config import DEFAULT_MODEL
 from msgs import inputs
 from msgs.cli import ArgParser, UsageError, config_refusal, flags_given
 from msgs.config import ConfigError
@@ -327,7 +328,7 @@ def precheck_demo(argv: list[str]) -> None:
     ap.add_argument("--conditions", nargs="+", default=["day", "night"])
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--workers", default=1)
-    ap.add_argument("--model", default="models/helipad.pt")
+    ap.add_argument("--model", default=DEFAULT_MODEL)
     ap.add_argument("--out", default="out/demo")
     args, _ = ap.parse_known_args(argv)
     _workers(args)

@@ -12,6 +12,7 @@ from typing import Any, Literal
 
 from pydantic import Field, field_validator, model_validator
 
+from companion.config import DEFAULT_MODEL
 from msgs import ClockMode
 from msgs.config import FrozenConfig, load_config
 
@@ -196,7 +197,7 @@ class CampaignConfig(FrozenConfig):
         "9.5x / 7.9x; docs/performance.md), at most the trials",
     )
     clock: ClockMode = Field(ClockMode.LOCKSTEP, description="SITL clock")
-    model: str = Field("models/helipad.pt", min_length=1, description="detector checkpoint for the companion")
+    model: str = Field(DEFAULT_MODEL, min_length=1, description="detector checkpoint for the companion")
     out_dir: str = Field("out/campaign", min_length=1, description="logs, plots and report go here")
     first_instance: int = Field(0, ge=0, le=9, description="instance number of worker 0 (vtol/{N+1})")
     progress: bool = Field(True, description="show a live progress display")

@@ -11,6 +11,7 @@ from pathlib import Path
 
 from pydantic import Field
 
+from companion.config import DEFAULT_MODEL
 from groundstation.campaign.config import ScoringConfig, StartConfig
 from msgs.config import ConfigError, FrozenConfig, load_config
 
@@ -101,7 +102,7 @@ class ExternalConfig(FrozenConfig):
     pad_offset_ned_m: tuple[float, float, float] = Field((0.0, 0.0, 0.0), description="pad in local NED, m")
     condition: str = Field("day", description="camera condition preset")
     seed: int = Field(0, ge=0, description="camera noise seed, and the seed of drawn starts")
-    model: str = Field("models/helipad.pt", description="detector checkpoint for the companion")
+    model: str = Field(DEFAULT_MODEL, description="detector checkpoint for the companion")
     companion_config: str | None = Field(None, description="companion YAML (default configs/companion.yaml)")
     land_timeout_s: float = Field(
         150.0, gt=0.0, le=3600.0, description="landing time limit (autopilot clock), s"
