@@ -14,7 +14,7 @@ camera:
   stale_after_s: 0.5
   fov_deg: 90.0            # OpenCV sources only (Zenoh frames carry their intrinsics)
 detector:
-  model_path: models/helipad.pt
+  model_path: models/helipad_robust.pt   # companion.config.DEFAULT_MODEL: the validated fine-tune (docs/experiment.md)
   min_confidence: 0.25
   num_threads: 1           # torch threads: on a shared 2-core computer, 2 threads spin against the SITL
   pad_side_m: 20.0         # the touchdown square; detections of another size at the vehicle's height are ignored
