@@ -33,6 +33,9 @@ from msgs.attitude import quat_to_rot
 STRETCH_LOW_PCT = 1.0
 STRETCH_HIGH_PCT = 99.0
 INTEGRATE_WHITE = 0.6  # the default white level of the stretch (companion config detector.integrate_white)
+# pixel indices -> the pinhole's coordinates (pixel centres at i + 0.5), and back
+_CENTRE = np.array([[1.0, 0.0, 0.5], [0.0, 1.0, 0.5], [0.0, 0.0, 1.0]])
+_TO_INDEX = np.linalg.inv(_CENTRE)
 
 
 @dataclass(frozen=True)
@@ -102,14 +105,14 @@ def _posed(s: Shot) -> bool:
     return s.pos_ned_m is not None and s.q_wxyz is not None and s.height_m is not None and s.height_m > 0.5
 
 
-def view_shift_px(old: Shot, new: Shot, k) -> float:
+def view_shift_px(old: Shot, new: Shot, k, homography: np.ndarray | None = None) -> float:
     """How far the image's corners and centre moved between two shots (px, the largest); inf if a pose is
-    missing."""
+    missing. ``homography``: ``ground_homography(old, new, k)`` if the caller has it already."""
     if not (_posed(old) and _posed(new)):
         return math.inf
     w, h = 2.0 * k.cx, 2.0 * k.cy
     pts = np.array([[0.0, 0.0, 1.0], [w, 0.0, 1.0], [0.0, h, 1.0], [w, h, 1.0], [k.cx, k.cy, 1.0]])
-    q = pts @ ground_homography(old, new, k).T
+    q = pts @ (ground_homography(old, new, k) if homography is None else homography).T
     if np.any(q[:, 2] <= 1e-9):
         return math.inf
     return float(np.max(np.hypot(q[:, 0] / q[:, 2] - pts[:, 0], q[:, 1] / q[:, 2] - pts[:, 1])))
@@ -146,23 +149,22 @@ class DarkFrameIntegrator:
         self._shots.append(shot)
         if len(self._shots) < self.frames or mean_brightness(shot.image_bgr) >= self.dark_below:
             return shot.image_bgr, False
-        if max(view_shift_px(s, shot, k) for s in self._shots) > self.max_shift_px:
+        older = list(self._shots)[:-1]
+        if not all(_posed(s) for s in self._shots):
+            return shot.image_bgr, False
+        # each homography once, for the shift test and the warp
+        homographies = [ground_homography(s, shot, k) for s in older]
+        if (
+            max(view_shift_px(s, shot, k, hm) for s, hm in zip(older, homographies, strict=True))
+            > self.max_shift_px
+        ):
             return shot.image_bgr, False
         h, w = shot.image_bgr.shape[:2]
-        # pixel indices -> the pinhole's coordinates (pixel centres at i + 0.5), and back
-        centre = np.array([[1.0, 0.0, 0.5], [0.0, 1.0, 0.5], [0.0, 0.0, 1.0]])
-        to_index = np.linalg.inv(centre)
         aligned = [
-            s.image_bgr
-            if s is shot
-            else cv2.warpPerspective(
-                s.image_bgr,
-                to_index @ ground_homography(s, shot, k) @ centre,
-                (w, h),
-                flags=cv2.INTER_LINEAR,
-                borderMode=cv2.BORDER_REPLICATE,
-            )  # fmt: skip
-            for s in self._shots
-        ]
+            cv2.warpPerspective(s.image_bgr, _TO_INDEX @ hm @ _CENTRE, (w, h), flags=cv2.INTER_LINEAR,
+                                borderMode=cv2.BORDER_REPLICATE)
+            for s, hm in zip(older, homographies, strict=True)
+        ]  # fmt: skip
+        aligned.append(shot.image_bgr)
         self.integrated += 1
         return contrast_stretch(temporal_median(aligned), self.white), True
