@@ -53,7 +53,8 @@ class StopConfig(FrozenConfig):
         "(success-rate units)",
     )
     success_threshold: float = Field(
-        1.0, ge=0.0, le=1.0, description="stop when an evaluation's objective reaches this (success rate)"
+        1.0, ge=0.0, le=1.0, description="stop when a GP-UCB evaluation's objective (index >= init_points) reaches this "
+        "(success rate); the initial random points are always evaluated, as in the paper's Algorithm 1"
     )
 
 

@@ -5,8 +5,10 @@ not yet evaluated, re-plan that batch from the observations before it (``optimis
 plan of a half-finished batch is the one the crashed run made, because it is a pure function of the
 journal), run the missing jobs and journal each as it finishes.
 
-Stopping rules, all in ``StudyRunner.next_batch``, checked before each batch in this order: an evaluation
-reached ``stop.success_threshold``; ``max_wall_time_s`` of this invocation has passed; the budget
+Stopping rules, all in ``StudyRunner.next_batch``, checked before each batch in this order: a GP-UCB
+evaluation (index >= ``init_points``) reached ``stop.success_threshold`` (as in the paper's Algorithm 1,
+the threshold is tested inside the optimisation loop, so the random initial design is always evaluated in
+full and the GP has something to fit); ``max_wall_time_s`` of this invocation has passed; the budget
 (``init_points + iterations``) is spent; the batch's first UCB suggestion gains less than
 ``stop.acq_gain_eps`` over the best posterior mean (for UCB the raw maximum is never near zero, so
 "max acquisition < eps" is read as this optimistic improvement).
@@ -101,7 +103,10 @@ class StudyRunner:
     def next_batch(self, evals: Mapping[int, EvalRecord], t0: float) -> StopReason | list[Suggestion]:
         """The stopping rules, in order (see the module doc), else the plan of the next batch."""
         threshold = self.cfg.stop.success_threshold
-        if any(observation_from_record(self.cfg, r).value >= threshold for r in evals.values()):
+        if any(
+            i >= self.cfg.init_points and observation_from_record(self.cfg, r).value >= threshold
+            for i, r in evals.items()
+        ):
             return StopReason.SUCCESS_THRESHOLD
         if self.cfg.max_wall_time_s is not None and time.monotonic() - t0 > self.cfg.max_wall_time_s:
             return StopReason.WALL_TIME

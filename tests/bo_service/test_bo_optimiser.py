@@ -103,6 +103,16 @@ def test_stopping_rules_fire(tmp_path, over, reason, count):
     assert stops[-1]["reason"] == reason.value and stops[-1]["evaluations"] == len(evals)
 
 
+def test_success_threshold_waits_for_the_initial_design(tmp_path):
+    """The paper tests the threshold inside the GP loop: a random initial point that reaches it does not
+    stop the study; the first GP-UCB evaluation that reaches it does."""
+    over = {"objective": "synthetic", "iterations": 20, "baseline": False, "stop.acq_gain_eps": 0.0}
+    out = run_study(tmp_path / "s", None, {**over, "stop.success_threshold": 0.0})
+    assert out.stop_reason is StopReason.SUCCESS_THRESHOLD
+    evals = journal_records(tmp_path / "s", "eval")
+    assert [e["index"] for e in evals] == list(range(6))  # 5 initial points, then one GP suggestion
+
+
 def test_wilson_interval_matches_the_textbook():
     lo, hi = wilson_interval(5, 10)
     assert lo == pytest.approx(0.2366, abs=1e-4) and hi == pytest.approx(0.7634, abs=1e-4)
