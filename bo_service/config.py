@@ -53,8 +53,11 @@ class StopConfig(FrozenConfig):
         "(success-rate units)",
     )
     success_threshold: float = Field(
-        1.0, ge=0.0, le=1.0, description="stop when a GP-UCB evaluation's objective (index >= init_points) reaches this "
-        "(success rate); the initial random points are always evaluated, as in the paper's Algorithm 1"
+        1.0,
+        ge=0.0,
+        le=1.0,
+        description="stop when a GP-UCB evaluation's objective (index >= init_points) reaches this "
+        "(success rate); the initial random points are always evaluated, as in the paper's Algorithm 1",
     )
 
 
