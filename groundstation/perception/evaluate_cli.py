@@ -42,6 +42,7 @@ def evaluate_sitl(
     search_tiles: int = 1,
     search_conf: float | None = None,
     integrate_frames: int = 0,
+    size_gate: bool = False,
 ) -> dict:
     """Score SITL frames per condition and band (see sitl_frames) and print the recall, precision and
     confidence tables; returns the report's ``sitl_frames`` and ``world_seed``."""
@@ -55,12 +56,21 @@ def evaluate_sitl(
 
         det = TiledDetector(det, search_tiles, conf_threshold=search_conf)
     sitl = evaluate_on_sitl_frames(
-        det, conds, frames_per_band, seed, world_seed=world_seed, integrate_frames=integrate_frames
+        det,
+        conds,
+        frames_per_band,
+        seed,
+        world_seed=world_seed,
+        integrate_frames=integrate_frames,
+        size_gate=size_gate,
     )
     layout = load_world_config().seed if world_seed is None else world_seed
     tiled = f", search tiling {search_tiles}x{search_tiles} + whole frame" if search_tiles > 1 else ""
     held = f", dark frames integrated over {integrate_frames}" if integrate_frames > 1 else ""
-    print(f"SITL frames, town layout {layout}, {frames_per_band} frames per band, seed {seed}{tiled}{held}")
+    gate = ", the companion's pad-size gate" if size_gate else ""
+    print(
+        f"SITL frames, town layout {layout}, {frames_per_band} frames per band, seed {seed}{tiled}{held}{gate}"
+    )
     for key in ("recall", "precision", "false_per_frame", "mean_confidence"):
         print(format_table(sitl, key, probe=key == "mean_confidence") + "\n")
     return {
@@ -71,6 +81,7 @@ def evaluate_sitl(
         "search_tiles": search_tiles,
         "search_conf": search_conf,
         "integrate_frames": integrate_frames,
+        "size_gate": size_gate,
     }
 
 
@@ -109,6 +120,12 @@ def main(argv: list[str]) -> int:
         help="SITL frames: hold each pose for N camera frames and detect on the companion's dark-frame "
         "integration of them (odd N; 0 = single frames)",
     )
+    p.add_argument(
+        "--size-gate",
+        action="store_true",
+        help="SITL frames: score only the detections the companion's pad-size gate keeps at the frame's "
+        "height (detector.pad_side_m, size_gate_ratio; what its tracker is given)",
+    )
     p.add_argument("--split", default="val", choices=("train", "val"))
     p.add_argument("--report", default=None, help="write the metrics JSON here")
     p.add_argument("--config", default=str(DEFAULT_TRAIN_CONFIG), help="training config (thresholds)")
@@ -130,6 +147,7 @@ def main(argv: list[str]) -> int:
             args.search_tiles,
             args.search_conf,
             args.integrate_frames,
+            args.size_gate,
         )
         plot = args.plot or (str(Path(args.report).with_suffix(".recall.png")) if args.report else None)
         if plot:

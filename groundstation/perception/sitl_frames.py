@@ -107,6 +107,28 @@ def _detect(detector, image_bgr: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return np.asarray(boxes, dtype=np.float64).reshape(-1, 4), np.asarray(scores, dtype=np.float64)
 
 
+def size_gate_filter(boxes: np.ndarray, scores: np.ndarray, height_m: float, focal_px: float):
+    """The companion's pad-size gate (``companion.perception.boxes.size_plausible`` with the companion's
+    default ``pad_side_m`` and ``size_gate_ratio``) applied to one frame's detections seen from
+    ``height_m``: what the companion's tracker is given."""
+    from companion.config import DetectorConfig as CompanionDetectorConfig
+    from companion.perception.boxes import size_plausible
+
+    d = CompanionDetectorConfig()
+    keep = np.array(
+        [size_plausible(tuple(b), height_m, focal_px, d.pad_side_m, d.size_gate_ratio) for b in boxes],
+        dtype=bool,
+    ).reshape(-1)
+    return boxes[keep], scores[keep]
+
+
+def _detect_gated(detector, image_bgr: np.ndarray, cam, pos_ned_m: np.ndarray, size_gate: bool):
+    boxes, scores = _detect(detector, image_bgr)
+    if size_gate and len(boxes):
+        boxes, scores = size_gate_filter(boxes, scores, float(-pos_ned_m[2]), cam.pinhole.fx)
+    return boxes, scores
+
+
 def still_view(cam, pos_ned_m: np.ndarray, quat_wxyz: np.ndarray, t_s: float, integrator=None):
     """(frame, image to detect on) at one pose: the camera's frame at ``t_s``; with an ``integrator``
     (:class:`companion.perception.integrate.DarkFrameIntegrator`), what it makes of the camera's
@@ -124,7 +146,9 @@ def still_view(cam, pos_ned_m: np.ndarray, quat_wxyz: np.ndarray, t_s: float, in
     return frame, image
 
 
-def probe_confidence(detector, cam, n_frames: int = PROBE_FRAMES, integrator=None) -> dict:
+def probe_confidence(
+    detector, cam, n_frames: int = PROBE_FRAMES, integrator=None, size_gate: bool = False
+) -> dict:
     """The paper's probe: the pad's detection confidence seen from (40, 40, -120 m), level, heading 0."""
     from sitl.camera import euler_to_quat  # deferred: see the module docstring
 
@@ -134,7 +158,9 @@ def probe_confidence(detector, cam, n_frames: int = PROBE_FRAMES, integrator=Non
     for k in range(n_frames):
         frame, image = still_view(cam, pos, q, _pose_time_s(k, cam, integrator), integrator)
         box = frame.pad_box_px
-        found, conf, fp = score_frame(*_detect(detector, image), box, box is not None)
+        found, conf, fp = score_frame(
+            *_detect_gated(detector, image, cam, pos, size_gate), box, box is not None
+        )
         confs.append(conf)
         fps += fp
     return {
@@ -155,13 +181,15 @@ def evaluate_on_sitl_frames(
     world_seed: int | None = None,
     probe: bool = True,
     integrate_frames: int = 0,
+    size_gate: bool = False,
 ) -> dict:
     """{condition: {band: summary, 'all': summary, 'probe': probe}}; summary as :meth:`_Tally.summary`.
 
     ``world_seed`` overrides configs/world.yaml's layout seed (None keeps the project's town).
     ``integrate_frames`` N > 1: each pose is held for N camera frames and the detector looks at what the
     companion's dark-frame integration (companion/perception/integrate.py, its default settings) makes
-    of them; frames that are not dark pass unchanged, as in flight.
+    of them; frames that are not dark pass unchanged, as in flight. ``size_gate``: score only the
+    detections the companion's pad-size gate keeps at the pose's height (:func:`size_gate_filter`).
     """
     from sitl.camera import Camera, euler_to_quat  # deferred: see the module docstring
 
@@ -178,13 +206,16 @@ def evaluate_on_sitl_frames(
                 q = euler_to_quat(0.0, 0.0, yaw)
                 frame, image = still_view(cam, pos, q, _pose_time_s(k, cam, integrator), integrator)
                 counted = visible_fraction(cam, pos, q, frame.pad_box_px) >= MIN_VISIBLE_FRACTION
-                found, conf, fp = score_frame(*_detect(detector, image), frame.pad_box_px, counted)
+                dets = _detect_gated(detector, image, cam, pos, size_gate)
+                found, conf, fp = score_frame(*dets, frame.pad_box_px, counted)
                 tally.add(counted, found, conf, fp)
                 total.add(counted, found, conf, fp)
             per_band[band_name(band)] = tally.summary()
         per_band["all"] = total.summary()
         if probe:
-            per_band["probe"] = probe_confidence(detector, cam, integrator=_integrator(integrate_frames))
+            per_band["probe"] = probe_confidence(
+                detector, cam, integrator=_integrator(integrate_frames), size_gate=size_gate
+            )
         results[cond] = per_band
         log.info(
             "SITL frames %s: recall %.2f, precision %.2f, mean confidence %.2f",

@@ -16,6 +16,7 @@ from groundstation.perception.sitl_frames import (
     band_name,
     sample_poses,
     score_frame,
+    size_gate_filter,
     visible_fraction,
 )
 
@@ -42,6 +43,22 @@ def test_score_frame_counts_one_match_and_charges_the_rest():
     # a pad mostly out of view: a detection of it is neither credited nor charged
     assert score_frame(boxes[:1], scores[:1], truth, counted=False) == (False, 0.0, 0)
     assert score_frame(boxes, scores, None, counted=False) == (False, 0.0, 3)
+
+
+def test_the_size_gate_keeps_what_could_be_the_pad_and_drops_vans_and_whole_frames():
+    """The companion's gate (20 m pad, ratio 2) at 60 m with fx = 160 px: the pad is 53 px wide; a 6 m
+    van (16 px) and a 60 m block (160 px) are no pad; order and scores of the kept boxes are kept."""
+    fx, h = 160.0, 60.0
+    px = lambda m: m * fx / h  # noqa: E731
+    boxes = np.array(
+        [[10.0, 10.0, 10 + px(20), 10 + px(18)], [50.0, 50.0, 50 + px(6), 50 + px(3)], [0.0, 0.0, px(60), px(60)],
+         [100.0, 100.0, 100 + px(12), 100 + px(12)]]
+    )  # fmt: skip
+    scores = np.array([0.9, 0.8, 0.7, 0.3])
+    kept, kept_scores = size_gate_filter(boxes, scores, h, fx)
+    assert kept.tolist() == boxes[[0, 3]].tolist() and kept_scores.tolist() == [0.9, 0.3]
+    empty, _ = size_gate_filter(boxes[:0], scores[:0], h, fx)
+    assert empty.shape == (0, 4)
 
 
 def test_visible_fraction_of_the_pad():
@@ -87,6 +104,23 @@ def test_evaluate_on_sitl_frames_per_condition_and_band(tmp_path):
     assert sitl["night"]["all"]["recall"] <= sitl["day"]["all"]["recall"]
     assert sitl["night"]["all"]["mean_confidence"] <= sitl["day"]["all"]["mean_confidence"]
     assert (tmp_path / "sitl.recall.png").stat().st_size > 0
+
+
+def test_the_size_gate_only_takes_detections_away(tmp_path):
+    """--size-gate scores what the companion's tracker is given: the same frames, a subset of the boxes."""
+    argv = ["--model", "models/helipad.pt", "--sitl", "day", "--sitl-frames-per-band", "4"]
+    out = {}
+    for gate in (False, True):
+        report = tmp_path / f"g{gate}.json"
+        assert main([*argv, *(["--size-gate"] if gate else []), "--report", str(report)]) == 0
+        out[gate] = json.loads(report.read_text())
+        assert out[gate]["size_gate"] is gate
+    for name in BANDS | {"all"}:
+        free, gated = out[False]["sitl_frames"]["day"][name], out[True]["sitl_frames"]["day"][name]
+        assert gated["frames"] == free["frames"] and gated["frames_in_view"] == free["frames_in_view"]
+        assert gated["false_per_frame"] <= free["false_per_frame"]
+        if free["frames_in_view"]:
+            assert gated["recall"] <= free["recall"]
 
 
 def test_a_held_out_town_layout_keeps_the_pad_and_changes_the_frames(tmp_path):
