@@ -71,7 +71,7 @@ def evaluate_sitl(
     print(
         f"SITL frames, town layout {layout}, {frames_per_band} frames per band, seed {seed}{tiled}{held}{gate}"
     )
-    for key in ("recall", "precision", "false_per_frame", "mean_confidence"):
+    for key in ("recall", "precision", "false_per_frame", "false_on_pad_per_frame", "mean_confidence"):
         print(format_table(sitl, key, probe=key == "mean_confidence") + "\n")
     return {
         "sitl_frames": sitl,

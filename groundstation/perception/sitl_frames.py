@@ -10,7 +10,9 @@ lies in the image (``MIN_VISIBLE_FRACTION``); it is found when a detection at or
 threshold has IoU >= 0.5 with the true (clipped) box. Every other detection is a false detection,
 except one matching a pad that is mostly out of view (neither credited nor charged). Precision is
 TP / (TP + FP) over all frames of the band (1.0 with no detections); ``false_per_frame`` is FP over
-all frames. Mean confidence is the best matching detection's score, 0 where missed.
+all frames, and ``false_on_pad_per_frame`` the part of it centred on the pad in view (boxes around
+part of it, such as its marking, and duplicates: a box-extent miss, not another object). Mean
+confidence is the best matching detection's score, 0 where missed.
 
 The probe is the paper's detection-confidence measure at the extreme start (40, 40, -120 m), level,
 heading 0: the matched detection's confidence (0 when missed), averaged over a few noise draws.
@@ -78,16 +80,29 @@ def score_frame(boxes: np.ndarray, scores: np.ndarray, truth_px, counted: bool) 
     return (bool(match.any()) and counted), best if counted else 0.0, fp
 
 
+def false_on_pad(boxes: np.ndarray, truth_px, counted: bool) -> int:
+    """How many of a frame's false detections (as ``score_frame`` charges them) are centred on the pad:
+    a box around part of it (the marking) or a duplicate, not another object."""
+    if truth_px is None or len(boxes) == 0 or not counted:
+        return 0
+    b = np.asarray(boxes, dtype=np.float64).reshape(-1, 4)
+    cx, cy = (b[:, 0] + b[:, 2]) / 2, (b[:, 1] + b[:, 3]) / 2
+    inside = (truth_px[0] <= cx) & (cx <= truth_px[2]) & (truth_px[1] <= cy) & (cy <= truth_px[3])
+    match = box_iou_np(b, np.array(truth_px, dtype=np.float64))[:, 0] >= MATCH_IOU
+    return int((inside & ~match).sum()) + max(int(match.sum()) - 1, 0)
+
+
 class _Tally:
     def __init__(self) -> None:
-        self.frames = self.in_view = self.tp = self.fp = 0
+        self.frames = self.in_view = self.tp = self.fp = self.fp_on_pad = 0
         self.conf_sum = 0.0
 
-    def add(self, counted: bool, found: bool, conf: float, fp: int) -> None:
+    def add(self, counted: bool, found: bool, conf: float, fp: int, fp_on_pad: int = 0) -> None:
         self.frames += 1
         self.in_view += counted
         self.tp += found
         self.fp += fp
+        self.fp_on_pad += fp_on_pad
         self.conf_sum += conf if counted else 0.0
 
     def summary(self) -> dict:
@@ -98,6 +113,7 @@ class _Tally:
             "recall": self.tp / self.in_view if self.in_view else nan,
             "precision": self.tp / (self.tp + self.fp) if self.tp + self.fp else 1.0,
             "false_per_frame": self.fp / self.frames if self.frames else nan,
+            "false_on_pad_per_frame": self.fp_on_pad / self.frames if self.frames else nan,
             "mean_confidence": self.conf_sum / self.in_view if self.in_view else nan,
         }
 
@@ -208,8 +224,9 @@ def evaluate_on_sitl_frames(
                 counted = visible_fraction(cam, pos, q, frame.pad_box_px) >= MIN_VISIBLE_FRACTION
                 dets = _detect_gated(detector, image, cam, pos, size_gate)
                 found, conf, fp = score_frame(*dets, frame.pad_box_px, counted)
-                tally.add(counted, found, conf, fp)
-                total.add(counted, found, conf, fp)
+                on_pad = false_on_pad(dets[0], frame.pad_box_px, counted)
+                tally.add(counted, found, conf, fp, on_pad)
+                total.add(counted, found, conf, fp, on_pad)
             per_band[band_name(band)] = tally.summary()
         per_band["all"] = total.summary()
         if probe:

@@ -14,6 +14,7 @@ from groundstation.perception.evaluate_cli import main
 from groundstation.perception.sitl_frames import (
     ALTITUDE_BANDS_M,
     band_name,
+    false_on_pad,
     sample_poses,
     score_frame,
     size_gate_filter,
@@ -43,6 +44,14 @@ def test_score_frame_counts_one_match_and_charges_the_rest():
     # a pad mostly out of view: a detection of it is neither credited nor charged
     assert score_frame(boxes[:1], scores[:1], truth, counted=False) == (False, 0.0, 0)
     assert score_frame(boxes, scores, None, counted=False) == (False, 0.0, 3)
+    # of the two false ones, the duplicate is on the pad, the distractor is not; a box on the marking is
+    marking = np.array([[112.0, 112.0, 128.0, 128.0]])
+    assert false_on_pad(boxes, truth, counted=True) == 1
+    assert (
+        false_on_pad(marking, truth, counted=True) == 1
+        and score_frame(marking, scores[:1], truth, True)[2] == 1
+    )
+    assert false_on_pad(boxes[2:], truth, counted=True) == 0 and false_on_pad(boxes, None, counted=False) == 0
 
 
 def test_the_size_gate_keeps_what_could_be_the_pad_and_drops_vans_and_whole_frames():
@@ -119,6 +128,7 @@ def test_the_size_gate_only_takes_detections_away(tmp_path):
         free, gated = out[False]["sitl_frames"]["day"][name], out[True]["sitl_frames"]["day"][name]
         assert gated["frames"] == free["frames"] and gated["frames_in_view"] == free["frames_in_view"]
         assert gated["false_per_frame"] <= free["false_per_frame"]
+        assert 0.0 <= gated["false_on_pad_per_frame"] <= gated["false_per_frame"]
         if free["frames_in_view"]:
             assert gated["recall"] <= free["recall"]
 
