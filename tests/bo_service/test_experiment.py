@@ -330,6 +330,7 @@ def test_landing_protocol_through_the_ground_station_stub(tmp_path, monkeypatch,
     assert prov["evaluation"] == k and prov["rebuilt"] and prov["params"] == results["best_params"]
     assert prov["validation"]["day"] == results["conditions"]["day"]["after_bo"]
     assert prov["file_sha256"] == file_sha256(shipped) and prov["weights_sha256"] == "0" * 64
+    assert (shipped.parent / prov["experiment"]).resolve() == out.resolve()  # relative: no machine's paths
     shipped.unlink()
     assert main(["ship", "--out", str(out), "--to", str(shipped), "--no-rebuild"]) == 0
     assert len(calls.read_text().splitlines()) == n_calls + 1  # no training
