@@ -35,10 +35,11 @@ model: setup
 	$(PY) -m groundstation make-model
 
 # The paper's protocol (docs/experiment.md), resumable: rerun to continue, e.g.
-# make experiment EXPERIMENT_ARGS="--max-wall-time-s 3600"; a new run into a fresh folder:
-# make experiment EXPERIMENT_DIR=experiments/paper2
+# make experiment EXPERIMENT_ARGS="--max-wall-time-s 3600". The default folder is the published
+# reference run (finished: a rerun only rebuilds its report); a new run into a fresh folder:
+# make experiment EXPERIMENT_DIR=experiments/mine
 EXPERIMENT_ARGS ?=
-EXPERIMENT_DIR ?= experiments/paper
+EXPERIMENT_DIR ?= experiments/paper3
 experiment: setup
 	test -f out/data/synth_n500_s0/meta.json || $(PY) -m groundstation dataset synth --n 500 --seed 0 --out out/data/synth_n500_s0 --no-progress
 	$(PY) -m bo_service experiment --out $(EXPERIMENT_DIR) $(EXPERIMENT_ARGS)
