@@ -68,6 +68,10 @@ def _cmdline(pid: int) -> list[str]:
         return []
 
 
+def _hear_sigint() -> None:
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 class Campaign:
     """A ground-station campaign subprocess that is always cleaned up."""
 
@@ -80,6 +84,10 @@ class Campaign:
             text=True,
             start_new_session=True,
             env=env,
+            # Ctrl-C as a terminal sends it, whatever this test inherited: a suite started in the
+            # background of a non-interactive shell ignores SIGINT, and an ignored SIGINT is inherited
+            # (and then Python installs no KeyboardInterrupt handler in the campaign)
+            preexec_fn=_hear_sigint,
         )
         self.pids_seen: dict[int, list[str]] = {}  # pid -> its command line, to never kill a reused pid
 
