@@ -33,7 +33,9 @@ def _posterior_figure(exp: Experiment, grid: dict[str, Any], condition: str, pat
             grid["gx"], grid["gy"], values, levels=[lo + (top - lo) * i / 20 for i in range(21)], cmap=cmap
         )
         fig.colorbar(cs, ax=ax, label=label)
-        ax.scatter(xs, ys, c=vs, cmap="viridis", vmin=0, vmax=1, edgecolors="white", s=30)
+        ax.scatter(
+            xs, ys, c=vs, cmap="viridis", vmin=0, vmax=1, edgecolors="white", s=30, clip_on=False, zorder=3
+        )
         for r, x, y in zip(records, xs, ys, strict=True):
             ax.annotate(
                 str(r.index), (x, y), fontsize=6, color="white", xytext=(3, 3), textcoords="offset points"

@@ -46,7 +46,19 @@ def _contour(
     )
     fig.colorbar(cs, ax=ax, label="posterior mean success rate")
     xs, ys, vs = _observed(cfg, contents, condition)
-    ax.scatter(xs, ys, c=vs, cmap="viridis", vmin=0, vmax=1, edgecolors="white", s=36, label="evaluated")
+    ax.scatter(
+        xs,
+        ys,
+        c=vs,
+        cmap="viridis",
+        vmin=0,
+        vmax=1,
+        edgecolors="white",
+        s=36,
+        label="evaluated",
+        clip_on=False,
+        zorder=3,
+    )
     ax.set_xlabel(grid["x_name"])
     ax.set_ylabel(grid["y_name"])
     ax.set_title(f"{condition}: GP posterior mean ({len(xs)} evaluations)")
@@ -68,7 +80,7 @@ def _region(
         colors=["#eeeeee", "#9ed99e"],
     )
     xs, ys, _ = _observed(cfg, contents, None)
-    ax.scatter(xs, ys, c="k", s=14, label="evaluated")
+    ax.scatter(xs, ys, c="k", s=14, label="evaluated", clip_on=False, zorder=3)
     if region["best"] is not None:
         b = region["best"]
         ax.scatter(
@@ -130,7 +142,9 @@ def plot_progress(trace: list[dict[str, Any]], path: Path, bounds: dict[str, tup
     xs = [t["params"].get(xn, float("nan")) for t in trace]
     ys = [t["params"].get(yn, float("nan")) for t in trace]
     obj = [t["objective"] for t in trace]
-    sc = ax0.scatter(xs, ys, c=obj, cmap="viridis", vmin=0.0, vmax=1.0, s=60, edgecolors="k")
+    sc = ax0.scatter(
+        xs, ys, c=obj, cmap="viridis", vmin=0.0, vmax=1.0, s=60, edgecolors="k", clip_on=False, zorder=3
+    )
     for t, x, y in zip(trace, xs, ys, strict=True):
         ax0.annotate(str(t["index"]), (x, y), textcoords="offset points", xytext=(5, 5), fontsize=8)
     ax0.set(xlim=xlim, ylim=ylim, xlabel=xn, ylabel=yn, title="evaluations (colour: objective)")
