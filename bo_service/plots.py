@@ -84,7 +84,14 @@ def _region(
     if region["best"] is not None:
         b = region["best"]
         ax.scatter(
-            [b[grid["x_name"]]], [b[grid["y_name"]]], marker="*", s=220, c="red", label="best in region"
+            [b[grid["x_name"]]],
+            [b[grid["y_name"]]],
+            marker="*",
+            s=220,
+            c="red",
+            label="best in region",
+            clip_on=False,
+            zorder=4,
         )
     ax.set_xlabel(grid["x_name"])
     ax.set_ylabel(grid["y_name"])
