@@ -105,7 +105,7 @@ def ship(root: str | Path, target: str | Path, rebuild: bool = True) -> ShipOutc
     shutil.copyfile(source, tmp)
     os.replace(tmp, target)
     prov = {
-        "experiment": _relative(exp.root, target.resolve().parent),
+        "experiment": os.path.relpath(exp.root, target.resolve().parent),  # no machine's absolute path
         "evaluation": k,
         "params": params,
         "rebuilt": rebuild,
@@ -125,12 +125,3 @@ def ship(root: str | Path, target: str | Path, rebuild: bool = True) -> ShipOutc
     out.installed = target
     log.info("shipped evaluation %d (%s) to %s", k, want_weights, target)
     return out
-
-
-def _relative(path: Path, start: Path) -> str:
-    """``path`` relative to ``start`` (a committed provenance file names no machine's absolute paths),
-    absolute when they share no root."""
-    try:
-        return os.path.relpath(path, start)
-    except ValueError:
-        return str(path)

@@ -70,14 +70,21 @@ def score_frame(boxes: np.ndarray, scores: np.ndarray, truth_px, counted: bool) 
     """(found, best matching confidence, false detections) of one frame's thresholded detections."""
     if truth_px is None or len(boxes) == 0:
         return False, 0.0, len(boxes)
-    ious = box_iou_np(
-        np.asarray(boxes, dtype=np.float64).reshape(-1, 4), np.array(truth_px, dtype=np.float64)
-    )[:, 0]
-    match = ious >= MATCH_IOU
+    match = _matches(boxes, truth_px)
     best = float(scores[match].max()) if match.any() else 0.0
-    # at most one detection is the pad; further matches (duplicates after NMS) are false detections
-    fp = int((~match).sum()) + max(int(match.sum()) - 1, 0)
+    fp = int((~match).sum()) + _duplicates(match)
     return (bool(match.any()) and counted), best if counted else 0.0, fp
+
+
+def _matches(boxes: np.ndarray, truth_px) -> np.ndarray:
+    """Which boxes match the true one (IoU >= MATCH_IOU)."""
+    b = np.asarray(boxes, dtype=np.float64).reshape(-1, 4)
+    return box_iou_np(b, np.array(truth_px, dtype=np.float64))[:, 0] >= MATCH_IOU
+
+
+def _duplicates(match: np.ndarray) -> int:
+    """At most one detection is the pad; further matches (duplicates after NMS) are false detections."""
+    return max(int(match.sum()) - 1, 0)
 
 
 def false_on_pad(boxes: np.ndarray, truth_px, counted: bool) -> int:
@@ -88,8 +95,8 @@ def false_on_pad(boxes: np.ndarray, truth_px, counted: bool) -> int:
     b = np.asarray(boxes, dtype=np.float64).reshape(-1, 4)
     cx, cy = (b[:, 0] + b[:, 2]) / 2, (b[:, 1] + b[:, 3]) / 2
     inside = (truth_px[0] <= cx) & (cx <= truth_px[2]) & (truth_px[1] <= cy) & (cy <= truth_px[3])
-    match = box_iou_np(b, np.array(truth_px, dtype=np.float64))[:, 0] >= MATCH_IOU
-    return int((inside & ~match).sum()) + max(int(match.sum()) - 1, 0)
+    match = _matches(b, truth_px)
+    return int((inside & ~match).sum()) + _duplicates(match)
 
 
 class _Tally:
@@ -97,7 +104,7 @@ class _Tally:
         self.frames = self.in_view = self.tp = self.fp = self.fp_on_pad = 0
         self.conf_sum = 0.0
 
-    def add(self, counted: bool, found: bool, conf: float, fp: int, fp_on_pad: int = 0) -> None:
+    def add(self, counted: bool, found: bool, conf: float, fp: int, fp_on_pad: int) -> None:
         self.frames += 1
         self.in_view += counted
         self.tp += found
