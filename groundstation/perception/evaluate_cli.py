@@ -43,10 +43,11 @@ def evaluate_sitl(
     search_conf: float | None = None,
     integrate_frames: int = 0,
     size_gate: bool = False,
+    conf_sweep: tuple[float, ...] = (),
 ) -> dict:
     """Score SITL frames per condition and band (see sitl_frames) and print the recall, precision and
     confidence tables; returns the report's ``sitl_frames`` and ``world_seed``."""
-    from groundstation.perception.sitl_frames import evaluate_on_sitl_frames, format_table
+    from groundstation.perception.sitl_frames import evaluate_on_sitl_frames, format_sweep, format_table
     from sitl.world import load_world_config
 
     conds = [c.strip() for c in conditions.split(",") if c.strip()]
@@ -55,6 +56,12 @@ def evaluate_sitl(
         from companion.perception.tiled import TiledDetector
 
         det = TiledDetector(det, search_tiles, conf_threshold=search_conf)
+    floor = getattr(det, "conf_threshold", det.cfg.conf_threshold)
+    if conf_sweep and min(conf_sweep) < floor:
+        raise ValueError(
+            f"--conf-sweep {min(conf_sweep):g} is below the detector's own score floor {floor:g}: "
+            "those detections were never kept, so that floor cannot be scored"
+        )
     sitl = evaluate_on_sitl_frames(
         det,
         conds,
@@ -63,6 +70,7 @@ def evaluate_sitl(
         world_seed=world_seed,
         integrate_frames=integrate_frames,
         size_gate=size_gate,
+        conf_sweep=conf_sweep,
     )
     layout = load_world_config().seed if world_seed is None else world_seed
     tiled = f", search tiling {search_tiles}x{search_tiles} + whole frame" if search_tiles > 1 else ""
@@ -73,6 +81,8 @@ def evaluate_sitl(
     )
     for key in ("recall", "precision", "false_per_frame", "false_on_pad_per_frame", "mean_confidence"):
         print(format_table(sitl, key, probe=key == "mean_confidence") + "\n")
+    if conf_sweep:
+        print(format_sweep(sitl))
     return {
         "sitl_frames": sitl,
         "world_seed": layout,
@@ -82,6 +92,7 @@ def evaluate_sitl(
         "search_conf": search_conf,
         "integrate_frames": integrate_frames,
         "size_gate": size_gate,
+        "conf_sweep": list(conf_sweep),
     }
 
 
@@ -126,6 +137,12 @@ def main(argv: list[str]) -> int:
         help="SITL frames: score only the detections the companion's pad-size gate keeps at the frame's "
         "height (detector.pad_side_m, size_gate_ratio; what its tracker is given)",
     )
+    p.add_argument(
+        "--conf-sweep",
+        default="",
+        help="SITL frames: comma-separated score floors (each at or above the model's threshold) at which "
+        "to score the same detections again: recall per band and precision against the floor",
+    )
     p.add_argument("--split", default="val", choices=("train", "val"))
     p.add_argument("--report", default=None, help="write the metrics JSON here")
     p.add_argument("--config", default=str(DEFAULT_TRAIN_CONFIG), help="training config (thresholds)")
@@ -133,6 +150,12 @@ def main(argv: list[str]) -> int:
     logging.basicConfig(level=logging.INFO, format="%(levelname)s %(name)s: %(message)s")
     if args.data is None and args.sitl is None:
         p.error("give --data, --sitl or both")
+    try:
+        sweep = tuple(sorted({float(v) for v in args.conf_sweep.split(",") if v.strip()}))
+    except ValueError:
+        p.error(f"--conf-sweep: not a comma-separated list of numbers: {args.conf_sweep!r}")
+    if any(not 0.0 <= t <= 1.0 for t in sweep):
+        p.error(f"--conf-sweep: score floors must lie in [0, 1], got {args.conf_sweep!r}")
     report: dict = {"model": args.model}
     if args.data is not None:
         report = evaluate_model(args.model, args.data, args.split, args.config)
@@ -148,6 +171,7 @@ def main(argv: list[str]) -> int:
             args.search_conf,
             args.integrate_frames,
             args.size_gate,
+            sweep,
         )
         plot = args.plot or (str(Path(args.report).with_suffix(".recall.png")) if args.report else None)
         if plot:

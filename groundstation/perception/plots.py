@@ -9,6 +9,8 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 
+from groundstation.perception.sitl_frames import NOT_BANDS  # noqa: E402
+
 
 def plot_history(history: list[dict], path: str | Path, title: str = "") -> None:
     """Left: training loss (total, objectness, box); right: val mAP50, mAP50-95, precision, recall."""
@@ -38,7 +40,7 @@ def plot_sitl_recall(results: dict, path: str | Path, title: str = "") -> None:
     """Recall against altitude (band centres), one line per condition, from ``evaluate_on_sitl_frames``."""
     fig, ax = plt.subplots(figsize=(6.4, 4.0))
     for cond, bands in results.items():
-        names = [b for b in bands if b not in ("all", "probe")]
+        names = [b for b in bands if b not in NOT_BANDS]
         mids = [sum(float(v) for v in b.removesuffix("m").split("-")) / 2 for b in names]
         ax.plot(mids, [bands[b]["recall"] for b in names], marker="o", label=cond)
     ax.set_xlabel("height above the pad, m (band centre)")

@@ -36,6 +36,7 @@ MATCH_IOU = 0.5
 MIN_VISIBLE_FRACTION = 0.5
 PROBE_POS_NED_M = (40.0, 40.0, -120.0)
 PROBE_FRAMES = 5
+NOT_BANDS = ("all", "probe", "conf_sweep")  # keys of a condition's results that are not altitude bands
 
 
 def band_name(band_m: tuple[float, float]) -> str:
@@ -205,6 +206,7 @@ def evaluate_on_sitl_frames(
     probe: bool = True,
     integrate_frames: int = 0,
     size_gate: bool = False,
+    conf_sweep: tuple[float, ...] = (),
 ) -> dict:
     """{condition: {band: summary, 'all': summary, 'probe': probe}}; summary as :meth:`_Tally.summary`.
 
@@ -213,6 +215,9 @@ def evaluate_on_sitl_frames(
     companion's dark-frame integration (companion/perception/integrate.py, its default settings) makes
     of them; frames that are not dark pass unchanged, as in flight. ``size_gate``: score only the
     detections the companion's pad-size gate keeps at the pose's height (:func:`size_gate_filter`).
+    ``conf_sweep``: score floors (at or above the detector's own) at which the same detections are scored
+    again; each condition then also has ``'conf_sweep': {floor: {band: summary, 'all': summary}}``, the
+    recall and precision the detector trades against each other on these frames.
     """
     from sitl.camera import Camera, euler_to_quat  # deferred: see the module docstring
 
@@ -222,6 +227,9 @@ def evaluate_on_sitl_frames(
     for cond in conditions:
         cam.set_condition(cond, seed)
         per_band, total = {}, _Tally()
+        sweep = {
+            f"{t:.2f}": {band_name(b): _Tally() for b in bands_m} | {"all": _Tally()} for t in conf_sweep
+        }
         integrator = _integrator(integrate_frames)
         for band in bands_m:
             tally = _Tally()
@@ -234,8 +242,19 @@ def evaluate_on_sitl_frames(
                 on_pad = false_on_pad(dets[0], frame.pad_box_px, counted)
                 tally.add(counted, found, conf, fp, on_pad)
                 total.add(counted, found, conf, fp, on_pad)
+                for t in conf_sweep:
+                    keep = dets[1] >= t
+                    above = dets[0][keep], dets[1][keep]
+                    args = (counted, *score_frame(*above, frame.pad_box_px, counted))
+                    args += (false_on_pad(above[0], frame.pad_box_px, counted),)
+                    for name in (band_name(band), "all"):
+                        sweep[f"{t:.2f}"][name].add(*args)
             per_band[band_name(band)] = tally.summary()
         per_band["all"] = total.summary()
+        if conf_sweep:
+            per_band["conf_sweep"] = {
+                t: {k: v.summary() for k, v in tallies.items()} for t, tallies in sweep.items()
+            }
         if probe:
             per_band["probe"] = probe_confidence(
                 detector, cam, integrator=_integrator(integrate_frames), size_gate=size_gate
@@ -275,7 +294,7 @@ def format_table(results: dict, key: str = "recall", probe: bool = False) -> str
     """A markdown table of one figure per band (rows) and condition (columns); ``probe`` adds the probe's
     confidence as a last row."""
     conds = list(results)
-    bands = [b for b in next(iter(results.values())) if b not in ("all", "probe")]
+    bands = [b for b in next(iter(results.values())) if b not in NOT_BANDS]
     lines = [f"| {key} | " + " | ".join(conds) + " |", "|---" * (len(conds) + 1) + "|"]
     for b in [*bands, "all"]:
         lines.append(f"| {b} | " + " | ".join(f"{results[c][b][key]:.2f}" for c in conds) + " |")
@@ -284,3 +303,23 @@ def format_table(results: dict, key: str = "recall", probe: bool = False) -> str
             "| probe conf. | " + " | ".join(f"{results[c]['probe']['confidence']:.2f}" for c in conds) + " |"
         )
     return "\n".join(lines)
+
+
+def format_sweep(results: dict) -> str:
+    """A markdown table per condition of recall per band, precision and false detections per frame at
+    each score floor of ``conf_sweep``."""
+    out = []
+    for cond, per_band in results.items():
+        sweep = per_band.get("conf_sweep")
+        if not sweep:
+            continue
+        bands = [b for b in per_band if b not in NOT_BANDS]
+        out.append(f"{cond}: recall per band, precision and false detections per frame by score floor")
+        out.append("| floor | " + " | ".join(bands) + " | precision | false / frame |")
+        out.append("|---" * (len(bands) + 3) + "|")
+        for t, s in sweep.items():
+            cells = [f"{s[b]['recall']:.2f}" for b in bands]
+            cells += [f"{s['all']['precision']:.2f}", f"{s['all']['false_per_frame']:.2f}"]
+            out.append(f"| {t} | " + " | ".join(cells) + " |")
+        out.append("")
+    return "\n".join(out)

@@ -183,3 +183,34 @@ def test_an_even_integration_window_is_refused(capsys):
 
     with pytest.raises(UsageError, match="--integrate-frames"):
         precheck_evaluate(["--model", "models/helipad.pt", "--sitl", "night", "--integrate-frames", "4"])
+
+
+def test_the_confidence_sweep_rescores_the_same_detections(tmp_path):
+    """--conf-sweep: at the model's own floor the sweep repeats the plain figures; higher floors only
+    take detections away (recall and false detections never rise)."""
+    report = tmp_path / "sweep.json"
+    argv = ["--model", "models/helipad.pt", "--sitl", "day", "--sitl-frames-per-band", "4"]
+    assert main([*argv, "--conf-sweep", "0.9,0.25,0.5", "--report", str(report)]) == 0
+    out = json.loads(report.read_text())
+    assert out["conf_sweep"] == [0.25, 0.5, 0.9]
+    day = out["sitl_frames"]["day"]
+    assert set(day) == BANDS | {"all", "probe", "conf_sweep"}
+    sweep = day["conf_sweep"]
+    assert list(sweep) == ["0.25", "0.50", "0.90"]
+    for name in BANDS | {"all"}:
+        assert sweep["0.25"][name] == day[name]
+        for lo, hi in (("0.25", "0.50"), ("0.50", "0.90")):
+            a, b = sweep[lo][name], sweep[hi][name]
+            assert b["frames"] == a["frames"] and b["frames_in_view"] == a["frames_in_view"]
+            assert b["false_per_frame"] <= a["false_per_frame"]
+            if a["frames_in_view"]:
+                assert b["recall"] <= a["recall"]
+    assert (tmp_path / "sweep.recall.png").stat().st_size > 0
+
+
+def test_a_confidence_sweep_below_the_models_floor_is_refused(tmp_path):
+    argv = ["--model", "models/helipad.pt", "--sitl", "day", "--sitl-frames-per-band", "1"]
+    with pytest.raises(ValueError, match="below the detector's own score floor"):
+        main([*argv, "--conf-sweep", "0.1"])
+    with pytest.raises(SystemExit):
+        main([*argv, "--conf-sweep", "0.5,x"])
