@@ -44,6 +44,7 @@ def evaluate_sitl(
     integrate_frames: int = 0,
     size_gate: bool = False,
     conf_sweep: tuple[float, ...] = (),
+    companion: bool = False,
 ) -> dict:
     """Score SITL frames per condition and band (see sitl_frames) and print the recall, precision and
     confidence tables; returns the report's ``sitl_frames`` and ``world_seed``."""
@@ -52,11 +53,21 @@ def evaluate_sitl(
 
     conds = [c.strip() for c in conditions.split(",") if c.strip()]
     det = load_detector(model)
+    if companion and (search_tiles > 1 or search_conf is not None):
+        raise ValueError(
+            "--companion-view runs the companion's own search step: drop --search-tiles/--search-conf"
+        )
     if search_tiles > 1:
         from companion.perception.tiled import TiledDetector
 
         det = TiledDetector(det, search_tiles, conf_threshold=search_conf)
     floor = getattr(det, "conf_threshold", det.cfg.conf_threshold)
+    if companion:
+        from groundstation.perception.sitl_frames import companion_view
+
+        det = companion_view(det)
+        floor = min(floor, det.search.conf_threshold)
+        size_gate = True
     if conf_sweep and min(conf_sweep) < floor:
         raise ValueError(
             f"--conf-sweep {min(conf_sweep):g} is below the detector's own score floor {floor:g}: "
@@ -76,6 +87,8 @@ def evaluate_sitl(
     tiled = f", search tiling {search_tiles}x{search_tiles} + whole frame" if search_tiles > 1 else ""
     held = f", dark frames integrated over {integrate_frames}" if integrate_frames > 1 else ""
     gate = ", the companion's pad-size gate" if size_gate else ""
+    if companion:
+        gate = f", the companion's view (search step on {det.searched} of {det.frames} frames, size gate)"
     print(
         f"SITL frames, town layout {layout}, {frames_per_band} frames per band, seed {seed}{tiled}{held}{gate}"
     )
@@ -93,6 +106,8 @@ def evaluate_sitl(
         "integrate_frames": integrate_frames,
         "size_gate": size_gate,
         "conf_sweep": list(conf_sweep),
+        "companion_view": companion,
+        **({"searched_frames": det.searched, "frames": det.frames} if companion else {}),
     }
 
 
@@ -138,6 +153,12 @@ def main(argv: list[str]) -> int:
         "height (detector.pad_side_m, size_gate_ratio; what its tracker is given)",
     )
     p.add_argument(
+        "--companion-view",
+        action="store_true",
+        help="SITL frames: score what the companion's tracker is given: the plain detector, gated, where it "
+        "finds a box of at least detector.search_below_px, else the companion's search step, gated",
+    )
+    p.add_argument(
         "--conf-sweep",
         default="",
         help="SITL frames: comma-separated score floors (each at or above the model's threshold) at which "
@@ -172,6 +193,7 @@ def main(argv: list[str]) -> int:
             args.integrate_frames,
             args.size_gate,
             sweep,
+            args.companion_view,
         )
         plot = args.plot or (str(Path(args.report).with_suffix(".recall.png")) if args.report else None)
         if plot:

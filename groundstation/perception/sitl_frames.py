@@ -146,7 +146,43 @@ def size_gate_filter(boxes: np.ndarray, scores: np.ndarray, height_m: float, foc
     return boxes[keep], scores[keep]
 
 
+class CompanionView:
+    """The detections the companion's tracker is given on a frame it sees for the first time or tracks:
+    the plain detector's, through the pad-size gate, when one of them is at least ``below_px`` on its
+    shorter side (a pad the companion tracks with the plain detector); otherwise the search step's
+    (``search``, a :class:`companion.perception.tiled.TiledDetector`), gated the same way, as the companion
+    does while nothing is tracked, the target is small or the plain detector missed it
+    (``companion/app.py``, ``_searching``). ``searched`` counts the frames that went to the search."""
+
+    def __init__(self, detector, search, below_px: float) -> None:
+        self.detector, self.search, self.below_px = detector, search, float(below_px)
+        self.searched = self.frames = 0
+
+    def detect_gated(self, image_bgr: np.ndarray, height_m: float, focal_px: float):
+        self.frames += 1
+        b, s = size_gate_filter(*_detect(self.detector, image_bgr), height_m, focal_px)
+        if len(b) and (np.minimum(b[:, 2] - b[:, 0], b[:, 3] - b[:, 1]) >= self.below_px).any():
+            return b, s
+        self.searched += 1
+        return size_gate_filter(*_detect(self.search, image_bgr), height_m, focal_px)
+
+
+def companion_view(detector) -> CompanionView:
+    """:class:`CompanionView` of ``detector`` with the companion's default search settings
+    (``detector.search_tiles``, ``search_min_confidence``, ``search_below_px``)."""
+    from companion.config import DetectorConfig as CompanionDetectorConfig
+    from companion.perception.tiled import TiledDetector
+
+    d = CompanionDetectorConfig()
+    if d.search_tiles < 2:
+        raise ValueError("the companion's default detector.search_tiles is < 2: it has no search step")
+    search = TiledDetector(detector, d.search_tiles, conf_threshold=d.search_min_confidence)
+    return CompanionView(detector, search, d.search_below_px)
+
+
 def _detect_gated(detector, image_bgr: np.ndarray, cam, pos_ned_m: np.ndarray, size_gate: bool):
+    if isinstance(detector, CompanionView):
+        return detector.detect_gated(image_bgr, float(-pos_ned_m[2]), cam.pinhole.fx)
     boxes, scores = _detect(detector, image_bgr)
     if size_gate and len(boxes):
         boxes, scores = size_gate_filter(boxes, scores, float(-pos_ned_m[2]), cam.pinhole.fx)

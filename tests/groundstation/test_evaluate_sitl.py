@@ -214,3 +214,17 @@ def test_a_confidence_sweep_below_the_models_floor_is_refused(tmp_path):
         main([*argv, "--conf-sweep", "0.1"])
     with pytest.raises(SystemExit):
         main([*argv, "--conf-sweep", "0.5,x"])
+
+
+def test_the_companion_view_searches_where_the_plain_detector_sees_no_pad_sized_box(tmp_path):
+    """--companion-view: gated plain detections where one is at least search_below_px, else the search
+    step; every frame is counted once, the high band's small pads go to the search."""
+    report = tmp_path / "view.json"
+    argv = ["--model", "models/helipad.pt", "--sitl", "day", "--sitl-frames-per-band", "3"]
+    assert main([*argv, "--companion-view", "--report", str(report)]) == 0
+    out = json.loads(report.read_text())
+    assert out["companion_view"] is True and out["size_gate"] is True
+    assert out["frames"] == 3 * len(BANDS) + 5  # the bands' frames and the probe's
+    assert 3 <= out["searched_frames"] < out["frames"]  # 100-120 m: a 20 m pad is under 48 px
+    with pytest.raises(ValueError, match="companion's own search step"):
+        main([*argv, "--companion-view", "--search-tiles", "2"])
