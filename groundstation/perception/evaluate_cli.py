@@ -92,7 +92,14 @@ def evaluate_sitl(
     print(
         f"SITL frames, town layout {layout}, {frames_per_band} frames per band, seed {seed}{tiled}{held}{gate}"
     )
-    for key in ("recall", "precision", "false_per_frame", "false_on_pad_per_frame", "mean_confidence"):
+    keys = (
+        "recall",
+        "precision",
+        "false_per_frame",
+        "false_on_pad_per_frame",
+        "false_on_distractor_per_frame",
+    )
+    for key in (*keys, "mean_confidence"):
         print(format_table(sitl, key, probe=key == "mean_confidence") + "\n")
     if conf_sweep:
         print(format_sweep(sitl))

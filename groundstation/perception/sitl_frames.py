@@ -10,8 +10,9 @@ lies in the image (``MIN_VISIBLE_FRACTION``); it is found when a detection at or
 threshold has IoU >= 0.5 with the true (clipped) box. Every other detection is a false detection,
 except one matching a pad that is mostly out of view (neither credited nor charged). Precision is
 TP / (TP + FP) over all frames of the band (1.0 with no detections); ``false_per_frame`` is FP over
-all frames, and ``false_on_pad_per_frame`` the part of it centred on the pad in view (boxes around
-part of it, such as its marking, and duplicates: a box-extent miss, not another object). Mean
+all frames, ``false_on_pad_per_frame`` the part of it centred on the pad in view (boxes around
+part of it, such as its marking, and duplicates: a box-extent miss, not another object) and
+``false_on_distractor_per_frame`` the part centred on the rooftop helipad 110 m away. Mean
 confidence is the best matching detection's score, 0 where missed.
 
 The probe is the paper's detection-confidence measure at the extreme start (40, 40, -120 m), level,
@@ -100,17 +101,42 @@ def false_on_pad(boxes: np.ndarray, truth_px, counted: bool) -> int:
     return int((inside & ~match).sum()) + _duplicates(match)
 
 
+def false_on_distractor(boxes: np.ndarray, truth_px, distractor_px) -> int:
+    """How many of a frame's boxes that do not match the pad are centred on the rooftop helipad (the
+    distractor's marked square, ``distractor_px``; 0 when it is out of view)."""
+    if distractor_px is None or len(boxes) == 0:
+        return 0
+    b = np.asarray(boxes, dtype=np.float64).reshape(-1, 4)
+    cx, cy = (b[:, 0] + b[:, 2]) / 2, (b[:, 1] + b[:, 3]) / 2
+    x0, y0, x1, y1 = distractor_px
+    inside = (x0 <= cx) & (cx <= x1) & (y0 <= cy) & (cy <= y1)
+    if truth_px is not None:
+        inside &= ~_matches(b, truth_px)
+    return int(inside.sum())
+
+
+def distractor_box(cam, pos_ned_m: np.ndarray, quat_wxyz: np.ndarray):
+    """Image box of the rooftop helipad's marked square at this pose, None when out of view or absent."""
+    from sitl.camera.geometry import polygon_box  # deferred: see the module docstring
+
+    corners = cam.world.distractor_corners_ned_m
+    return None if corners is None else polygon_box(cam.pinhole, cam.pose(pos_ned_m, quat_wxyz), corners)
+
+
 class _Tally:
     def __init__(self) -> None:
-        self.frames = self.in_view = self.tp = self.fp = self.fp_on_pad = 0
+        self.frames = self.in_view = self.tp = self.fp = self.fp_on_pad = self.fp_distractor = 0
         self.conf_sum = 0.0
 
-    def add(self, counted: bool, found: bool, conf: float, fp: int, fp_on_pad: int) -> None:
+    def add(
+        self, counted: bool, found: bool, conf: float, fp: int, fp_on_pad: int, fp_distractor: int
+    ) -> None:
         self.frames += 1
         self.in_view += counted
         self.tp += found
         self.fp += fp
         self.fp_on_pad += fp_on_pad
+        self.fp_distractor += fp_distractor
         self.conf_sum += conf if counted else 0.0
 
     def summary(self) -> dict:
@@ -122,6 +148,7 @@ class _Tally:
             "precision": self.tp / (self.tp + self.fp) if self.tp + self.fp else 1.0,
             "false_per_frame": self.fp / self.frames if self.frames else nan,
             "false_on_pad_per_frame": self.fp_on_pad / self.frames if self.frames else nan,
+            "false_on_distractor_per_frame": self.fp_distractor / self.frames if self.frames else nan,
             "mean_confidence": self.conf_sum / self.in_view if self.in_view else nan,
         }
 
@@ -276,13 +303,16 @@ def evaluate_on_sitl_frames(
                 dets = _detect_gated(detector, image, cam, pos, size_gate)
                 found, conf, fp = score_frame(*dets, frame.pad_box_px, counted)
                 on_pad = false_on_pad(dets[0], frame.pad_box_px, counted)
-                tally.add(counted, found, conf, fp, on_pad)
-                total.add(counted, found, conf, fp, on_pad)
+                dbox = distractor_box(cam, pos, q)
+                on_d = false_on_distractor(dets[0], frame.pad_box_px, dbox)
+                tally.add(counted, found, conf, fp, on_pad, on_d)
+                total.add(counted, found, conf, fp, on_pad, on_d)
                 for t in conf_sweep:
                     keep = dets[1] >= t
                     above = dets[0][keep], dets[1][keep]
                     args = (counted, *score_frame(*above, frame.pad_box_px, counted))
                     args += (false_on_pad(above[0], frame.pad_box_px, counted),)
+                    args += (false_on_distractor(above[0], frame.pad_box_px, dbox),)
                     for name in (band_name(band), "all"):
                         sweep[f"{t:.2f}"][name].add(*args)
             per_band[band_name(band)] = tally.summary()
@@ -351,11 +381,17 @@ def format_sweep(results: dict) -> str:
             continue
         bands = [b for b in per_band if b not in NOT_BANDS]
         out.append(f"{cond}: recall per band, precision and false detections per frame by score floor")
-        out.append("| floor | " + " | ".join(bands) + " | precision | false / frame |")
-        out.append("|---" * (len(bands) + 3) + "|")
+        out.append(
+            "| floor | "
+            + " | ".join(bands)
+            + " | precision | false / frame | on the pad | on the distractor |"
+        )
+        out.append("|---" * (len(bands) + 5) + "|")
         for t, s in sweep.items():
+            a = s["all"]
             cells = [f"{s[b]['recall']:.2f}" for b in bands]
-            cells += [f"{s['all']['precision']:.2f}", f"{s['all']['false_per_frame']:.2f}"]
+            cells += [f"{a[k]:.2f}" for k in ("precision", "false_per_frame", "false_on_pad_per_frame")]
+            cells.append(f"{a['false_on_distractor_per_frame']:.2f}")
             out.append(f"| {t} | " + " | ".join(cells) + " |")
         out.append("")
     return "\n".join(out)

@@ -98,6 +98,17 @@ class World:
         ne = local @ np.array([[c, -s], [s, c]]).T + [p.north_m, p.east_m]
         return np.column_stack([ne, np.zeros(4)])
 
+    @property
+    def distractor_corners_ned_m(self) -> np.ndarray | None:
+        """The rooftop helipad's marked square (4, 3), NED metres, or None where the world has none."""
+        d = self.cfg.distractor
+        if not (self.cfg.surroundings and d.enabled):
+            return None
+        h = d.size_m / 2
+        return np.array(
+            [[d.north_m + a * h, d.east_m + b * h, 0.0] for a, b in ((1, 1), (1, -1), (-1, -1), (-1, 1))]
+        )
+
 
 def level_frame(cfg: WorldConfig, k: int) -> LevelFrame:
     t = cfg.texture

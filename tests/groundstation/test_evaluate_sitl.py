@@ -100,6 +100,10 @@ def test_evaluate_on_sitl_frames_per_condition_and_band(tmp_path):
             band = sitl[cond][name]
             assert 0.0 <= band["precision"] <= 1.0
             assert band["false_per_frame"] >= 0.0
+            assert (
+                band["false_on_pad_per_frame"] + band["false_on_distractor_per_frame"]
+                <= band["false_per_frame"]
+            )
             if band["false_per_frame"] == 0.0:
                 assert band["precision"] == 1.0
             if band["frames_in_view"]:
@@ -228,3 +232,25 @@ def test_the_companion_view_searches_where_the_plain_detector_sees_no_pad_sized_
     assert 3 <= out["searched_frames"] < out["frames"]  # 100-120 m: a 20 m pad is under 48 px
     with pytest.raises(ValueError, match="companion's own search step"):
         main([*argv, "--companion-view", "--search-tiles", "2"])
+
+
+def test_the_rooftop_helipad_is_located_in_the_frame():
+    """false_on_distractor counts boxes centred on the rooftop helipad's square, never one on the pad."""
+    from groundstation.perception.sitl_frames import distractor_box, false_on_distractor
+    from sitl.camera import Camera, euler_to_quat
+
+    cam = Camera.from_config(condition="day", seed=0)
+    q = euler_to_quat(0.0, 0.0, 0.0)
+    d = cam.world.cfg.distractor
+    above = np.array([d.north_m, d.east_m, -60.0])
+    box = distractor_box(cam, above, q)
+    assert box is not None
+    cx, cy = (box[0] + box[2]) / 2, (box[1] + box[3]) / 2
+    assert abs(cx - cam.pinhole.cx) < 2 and abs(cy - cam.pinhole.cy) < 2  # straight below
+    side = cam.pinhole.fx * d.size_m / 60.0  # the lens sits a little below the vehicle's origin
+    assert box[2] - box[0] == pytest.approx(side, rel=0.05)
+    assert distractor_box(cam, np.array([0.0, 0.0, -20.0]), q) is None  # over the pad, 110 m away
+    on_it = np.array([[cx - 5, cy - 5, cx + 5, cy + 5], [0.0, 0.0, 10.0, 10.0]])
+    assert false_on_distractor(on_it, None, box) == 1
+    assert false_on_distractor(on_it, None, None) == 0
+    assert false_on_distractor(on_it, on_it[0], box) == 0  # a box that is the pad is no false detection
