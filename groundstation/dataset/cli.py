@@ -1,4 +1,4 @@
-"""``python -m groundstation dataset synth|helipadcat``: build a YOLO-format helipad dataset."""
+"""``python -m groundstation dataset synth|helipadcat|merge``: build a YOLO-format helipad dataset."""
 
 from __future__ import annotations
 
@@ -7,6 +7,7 @@ import json
 import logging
 
 from groundstation.dataset.helipadcat import import_helipadcat
+from groundstation.dataset.merge import merge_datasets
 from groundstation.dataset.synth import View, generate_dataset
 
 
@@ -31,7 +32,10 @@ def build_parser() -> argparse.ArgumentParser:
     h.add_argument("--out", required=True, help="output dataset folder")
     h.add_argument("--seed", type=int, default=0, help="split seed")
     h.add_argument("--val-fraction", type=float, default=0.2)
-    for q in (s, h):
+    m = sub.add_parser("merge", help="merge YOLO datasets (each keeps its split) into a new folder")
+    m.add_argument("sources", nargs="+", help="dataset folders to merge (two or more)")
+    m.add_argument("--out", required=True, help="new output dataset folder")
+    for q in (s, h, m):
         q.add_argument("--report", default=None, help="write the summary JSON here")
     return p
 
@@ -43,6 +47,8 @@ def main(argv: list[str]) -> int:
         summary = generate_dataset(
             args.out, args.n, args.seed, args.val_fraction, progress=not args.no_progress, view=args.view
         )
+    elif args.kind == "merge":
+        summary = merge_datasets(args.sources, args.out)
     else:
         summary = import_helipadcat(args.csv, args.images, args.out, args.seed, args.val_fraction)
     text = json.dumps(summary, indent=1)

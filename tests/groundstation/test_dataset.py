@@ -141,3 +141,35 @@ def test_generate_dataset_writes_a_yolo_folder(tmp_path):
     assert len(pairs) == 12
     n_boxes = sum(len(yolo.parse_label(lbl.read_text(), 640, 640)) for _, lbl in pairs)
     assert n_boxes == sum(len(generate_tile(2, i)[1]) for i in range(12))
+
+
+def test_merge_keeps_every_sources_split_and_files_apart(tmp_path):
+    """dataset merge: two synthetic sets with the same tile names, one satellite and one approach view,
+    become one dataset whose splits are the sources' splits, each file under its source's prefix."""
+    from groundstation.dataset.cli import main as dataset_main
+    from groundstation.dataset.merge import merge_datasets
+    from groundstation.perception.data import load_split
+
+    a, b = tmp_path / "sat", tmp_path / "appr"
+    generate_dataset(a, 5, seed=0, progress=False)
+    generate_dataset(b, 5, seed=0, progress=False, view="approach")
+    out = tmp_path / "merged"
+    assert dataset_main(["merge", str(a), str(b), "--out", str(out)]) == 0
+    meta = json.loads((out / "meta.json").read_text())
+    assert [s["generator"] for s in meta["sources"]] == ["synth/1", "synth/2-approach"]
+    for split in yolo.SPLITS:
+        pairs = yolo.list_split(out, split)
+        want = [(k, p) for k, src in enumerate((a, b)) for p in yolo.list_split(src, split)]
+        assert len(pairs) == len(want) == meta[f"n_{split}"]
+        for (img, lbl), (k, (src_img, src_lbl)) in zip(pairs, want, strict=True):
+            assert img.name == f"m{k}_{src_img.name}"
+            assert img.read_bytes() == src_img.read_bytes() and lbl.read_text() == src_lbl.read_text()
+    assert len(load_split(out, "train", 64, use_cache=False)) == meta["n_train"]
+    with pytest.raises(FileExistsError, match="not empty"):
+        merge_datasets([a, b], out)
+    with pytest.raises(ValueError, match="at least two"):
+        merge_datasets([a], tmp_path / "one")
+    with pytest.raises(ValueError, match="twice"):
+        merge_datasets([a, a], tmp_path / "twice")
+    with pytest.raises(FileNotFoundError, match="not a YOLO dataset"):
+        merge_datasets([a, tmp_path / "nothing"], tmp_path / "bad")
