@@ -149,6 +149,13 @@ CASES = [
     C("record-out-is-a-file", "groundstation", "record --out {S}/afile", "--out"),
     C("record-instance", "groundstation", "record --instance 12 --out {S}/out", "--instance"),
     C("make-model-epochs", "groundstation", "make-model --epochs 0 --work {S}/out", "--epochs"),
+    C("make-model-unknown-view", "groundstation", "make-model --view satellite,orbit --work {S}/out", "--view",
+      "orbit"),
+    C("make-model-view-twice", "groundstation", "make-model --view approach,approach --work {S}/out", "--view"),
+    C("evaluate-sweep-not-numbers", "groundstation", "evaluate --model {MODEL} --sitl day --conf-sweep 0.5,high",
+      "--conf-sweep"),
+    C("dataset-merge-one-source", "groundstation", "dataset merge {S}/data --out {S}/out", "sources",
+      "two or more", sub=True),
     # -- sitl ----------------------------------------------------------------------------------------
     C("sitl-unknown-condition", "sitl", "--condition monsoon", "--condition", "monsoon"),
     C("sitl-start-below-ground", "sitl", "--start-ned 0 0 10", "--start-ned"),

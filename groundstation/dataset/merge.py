@@ -14,6 +14,7 @@ import shutil
 from pathlib import Path
 
 from groundstation.dataset import yolo
+from msgs.cli import UsageError
 
 
 def _link(src: Path, dst: Path) -> None:
@@ -27,12 +28,13 @@ def merge_datasets(sources: list[str | Path], out: str | Path) -> dict:
     """Merge ``sources`` (YOLO dataset folders) into a new folder ``out``; returns the summary."""
     out = Path(out)
     srcs = [Path(s) for s in sources]
+    allowed = "two or more different dataset folders"
     if len(srcs) < 2:
-        raise ValueError("dataset merge: give at least two source datasets")
+        raise UsageError("sources", [str(s) for s in srcs], allowed)
     if len({s.resolve() for s in srcs}) != len(srcs):
-        raise ValueError("dataset merge: a source is given twice")
-    if out.exists() and any(out.iterdir()):
-        raise FileExistsError(f"dataset merge: {out} exists and is not empty; give a new folder")
+        raise UsageError("sources", [str(s) for s in srcs], allowed, "a source is given twice")
+    if out.exists() and (not out.is_dir() or any(out.iterdir())):
+        raise UsageError("--out", str(out), "a new or empty folder")
     listed = [{split: yolo.list_split(s, split) for split in yolo.SPLITS} for s in srcs]  # checks each source
     counts = {split: 0 for split in yolo.SPLITS}
     meta_sources = []

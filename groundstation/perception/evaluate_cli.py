@@ -11,6 +11,7 @@ from groundstation.perception.data import load_split
 from groundstation.perception.jobs import METRIC_KEYS, write_report
 from groundstation.perception.plots import plot_sitl_recall
 from groundstation.perception.train import DEFAULT_TRAIN_CONFIG, evaluate_split, load_train_config
+from msgs.cli import UsageError
 
 
 def evaluate_model(
@@ -69,9 +70,11 @@ def evaluate_sitl(
         floor = min(floor, det.search.conf_threshold)
         size_gate = True
     if conf_sweep and min(conf_sweep) < floor:
-        raise ValueError(
-            f"--conf-sweep {min(conf_sweep):g} is below the detector's own score floor {floor:g}: "
-            "those detections were never kept, so that floor cannot be scored"
+        raise UsageError(
+            "--conf-sweep",
+            min(conf_sweep),
+            f"floors at or above the detector's own score floor {floor:g}",
+            "below it, detections were never kept",
         )
     sitl = evaluate_on_sitl_frames(
         det,
@@ -178,12 +181,20 @@ def main(argv: list[str]) -> int:
     logging.basicConfig(level=logging.INFO, format="%(levelname)s %(name)s: %(message)s")
     if args.data is None and args.sitl is None:
         p.error("give --data, --sitl or both")
+    sweep_allowed = "comma-separated score floors in [0, 1]"
     try:
         sweep = tuple(sorted({float(v) for v in args.conf_sweep.split(",") if v.strip()}))
     except ValueError:
-        p.error(f"--conf-sweep: not a comma-separated list of numbers: {args.conf_sweep!r}")
+        raise UsageError("--conf-sweep", args.conf_sweep, sweep_allowed) from None
     if any(not 0.0 <= t <= 1.0 for t in sweep):
-        p.error(f"--conf-sweep: score floors must lie in [0, 1], got {args.conf_sweep!r}")
+        raise UsageError("--conf-sweep", args.conf_sweep, sweep_allowed)
+    if args.companion_view and (args.search_tiles > 1 or args.search_conf is not None):
+        raise UsageError(
+            "--companion-view",
+            True,
+            "without --search-tiles/--search-conf",
+            "it runs the companion's own search step",
+        )
     report: dict = {"model": args.model}
     if args.data is not None:
         report = evaluate_model(args.model, args.data, args.split, args.config)

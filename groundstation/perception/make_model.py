@@ -17,10 +17,12 @@ from pathlib import Path
 import torch
 
 from companion.perception import load_checkpoint, load_detector
+from groundstation.dataset.merge import merge_datasets
 from groundstation.dataset.synth import GENERATOR_VERSIONS, View, generate_dataset
 from groundstation.perception.jobs import METRIC_KEYS, run_training
 from groundstation.perception.sitl_frames import format_table
 from groundstation.perception.train import load_train_config
+from msgs.cli import UsageError
 
 log = logging.getLogger(__name__)
 REPO = Path(__file__).resolve().parents[2]
@@ -76,8 +78,8 @@ def main(argv: list[str]) -> int:
     p.add_argument(
         "--view",
         default=DEFAULT_VIEW.value,
-        choices=[v.value for v in View],
-        help="synthetic tiles' view (dataset synth --view)",
+        help="synthetic tiles' view (dataset synth --view), or several comma-separated ("
+        "'satellite,approach': --n tiles of each, merged as by dataset merge, in that order)",
     )
     p.add_argument(
         "--sitl-frames-per-band",
@@ -87,6 +89,13 @@ def main(argv: list[str]) -> int:
     )
     p.add_argument("--sitl-world-seeds", default="7,11", help="town layouts of that table")
     args = p.parse_args(argv)
+    allowed = ", ".join(v.value for v in View) + "; one or more, each once, comma-separated"
+    try:
+        views = [View(v.strip()) for v in args.view.split(",") if v.strip()]
+    except ValueError:
+        raise UsageError("--view", args.view, allowed) from None
+    if not views or len(set(views)) != len(views):
+        raise UsageError("--view", args.view, allowed)
     logging.basicConfig(level=logging.INFO, format="%(levelname)s %(name)s: %(message)s")
     work = Path(args.work)
     out = Path(args.out)
@@ -97,11 +106,18 @@ def main(argv: list[str]) -> int:
             "weights_sha256": load_checkpoint(out)[2].get("weights_sha256"),
             "sitl_frames": sitl_tables(out, args.sitl_frames_per_band, seeds),
         }
-    view = View(args.view)
-    data = work / (
-        f"synth_n{args.n}_s{args.data_seed}" + ("" if view == View.SATELLITE else f"_{view.value}")
-    )
-    ensure_synth(data, args.n, args.data_seed, view)
+    parts = []
+    for view in views:
+        parts.append(
+            work
+            / (f"synth_n{args.n}_s{args.data_seed}" + ("" if view == View.SATELLITE else f"_{view.value}"))
+        )
+        ensure_synth(parts[-1], args.n, args.data_seed, view)
+    data = parts[0]
+    if len(parts) > 1:
+        data = work / ("merged_" + "_".join(v.value for v in views) + f"_n{args.n}_s{args.data_seed}")
+        shutil.rmtree(data, ignore_errors=True)  # rebuilt from the parts each time: links are cheap
+        merge_datasets(parts, data)
     tcfg = load_train_config(overrides={"epochs": args.epochs})
     report = run_training(
         data,
@@ -122,7 +138,7 @@ def main(argv: list[str]) -> int:
             "command": "python -m groundstation make-model " + " ".join(argv),
             "n_tiles": args.n,
             "data_seed": args.data_seed,
-            "view": view.value,
+            "view": ",".join(v.value for v in views),
         },
     }
     report["data"] = _rel(data)

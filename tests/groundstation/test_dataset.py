@@ -165,9 +165,9 @@ def test_merge_keeps_every_sources_split_and_files_apart(tmp_path):
             assert img.name == f"m{k}_{src_img.name}"
             assert img.read_bytes() == src_img.read_bytes() and lbl.read_text() == src_lbl.read_text()
     assert len(load_split(out, "train", 64, use_cache=False)) == meta["n_train"]
-    with pytest.raises(FileExistsError, match="not empty"):
+    with pytest.raises(ValueError, match="--out.*a new or empty folder"):
         merge_datasets([a, b], out)
-    with pytest.raises(ValueError, match="at least two"):
+    with pytest.raises(ValueError, match="sources.*two or more"):
         merge_datasets([a], tmp_path / "one")
     with pytest.raises(ValueError, match="twice"):
         merge_datasets([a, a], tmp_path / "twice")

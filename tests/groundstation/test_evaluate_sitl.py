@@ -214,9 +214,11 @@ def test_the_confidence_sweep_rescores_the_same_detections(tmp_path):
 
 def test_a_confidence_sweep_below_the_models_floor_is_refused(tmp_path):
     argv = ["--model", "models/helipad.pt", "--sitl", "day", "--sitl-frames-per-band", "1"]
-    with pytest.raises(ValueError, match="below the detector's own score floor"):
+    with pytest.raises(
+        ValueError, match="--conf-sweep: got 0.1 .*at or above the detector's own score floor 0.25"
+    ):
         main([*argv, "--conf-sweep", "0.1"])
-    with pytest.raises(SystemExit):
+    with pytest.raises(ValueError, match="--conf-sweep: got '0.5,x'"):
         main([*argv, "--conf-sweep", "0.5,x"])
 
 
@@ -230,7 +232,7 @@ def test_the_companion_view_searches_where_the_plain_detector_sees_no_pad_sized_
     assert out["companion_view"] is True and out["size_gate"] is True
     assert out["frames"] == 3 * len(BANDS) + 5  # the bands' frames and the probe's
     assert 3 <= out["searched_frames"] < out["frames"]  # 100-120 m: a 20 m pad is under 48 px
-    with pytest.raises(ValueError, match="companion's own search step"):
+    with pytest.raises(ValueError, match="--companion-view.*companion's own search step"):
         main([*argv, "--companion-view", "--search-tiles", "2"])
 
 
