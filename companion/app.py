@@ -103,18 +103,10 @@ class LatencyLog:
 
 
 def _search_detector(cfg: CompanionConfig, detector):
-    """The tiled search step over ``detector`` (``detector.search_tiles``), None when off; an ensemble has
-    no batched raw candidates to tile, so it searches with the plain detector (logged)."""
-    d = cfg.detector
-    if d.search_tiles == 0:
-        return None
-    if not hasattr(detector, "raw_candidates_batch"):
-        log.warning("detector.search_tiles %d: %s cannot be tiled; searching with the plain detector",
-                    d.search_tiles, type(detector).__name__)  # fmt: skip
-        return None
-    from companion.perception.tiled import TiledDetector
+    """The acquisition's search step over ``detector`` (:func:`companion.perception.tiled.search_detector`)."""
+    from companion.perception.tiled import search_detector
 
-    return TiledDetector(detector, d.search_tiles, conf_threshold=d.search_min_confidence)
+    return search_detector(cfg.detector, detector)
 
 
 class Runtime:

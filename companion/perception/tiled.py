@@ -12,12 +12,15 @@ crop of the tiles' size centred on that box (2 images): the same magnification w
 
 from __future__ import annotations
 
+import logging
+
 import cv2
 import numpy as np
 
 from companion.perception.boxes import nms
 from companion.perception.detector import Detection, Detector
 
+log = logging.getLogger(__name__)
 EDGE_MARGIN_PX = 2.0  # a box this close to a crop's inner edge is taken as cut by it
 
 
@@ -120,3 +123,16 @@ class TiledDetector:
     ) -> list[Detection]:
         boxes, scores = self.raw_candidates(image_bgr, focus=focus)
         return [Detection(tuple(float(v) for v in b), float(s)) for b, s in zip(boxes, scores, strict=True)]
+
+
+def search_detector(d, detector) -> TiledDetector | None:
+    """The companion's search step over ``detector`` for its detector settings ``d``
+    (``companion.config.DetectorConfig``: ``search_tiles``, ``search_min_confidence``), None when off; an
+    ensemble has no batched raw candidates to tile, so it searches with the plain detector (logged)."""
+    if d.search_tiles == 0:
+        return None
+    if not hasattr(detector, "raw_candidates_batch"):
+        log.warning("detector.search_tiles %d: %s cannot be tiled; searching with the plain detector",
+                    d.search_tiles, type(detector).__name__)  # fmt: skip
+        return None
+    return TiledDetector(detector, d.search_tiles, conf_threshold=d.search_min_confidence)

@@ -53,11 +53,14 @@ def evaluate_sitl(
     from sitl.world import load_world_config
 
     conds = [c.strip() for c in conditions.split(",") if c.strip()]
-    det = load_detector(model)
     if companion and (search_tiles > 1 or search_conf is not None):
-        raise ValueError(
-            "--companion-view runs the companion's own search step: drop --search-tiles/--search-conf"
+        raise UsageError(
+            "--companion-view",
+            True,
+            "without --search-tiles/--search-conf",
+            "it runs the companion's own search step",
         )
+    det = load_detector(model)
     if search_tiles > 1:
         from companion.perception.tiled import TiledDetector
 
@@ -67,7 +70,8 @@ def evaluate_sitl(
         from groundstation.perception.sitl_frames import companion_view
 
         det = companion_view(det)
-        floor = min(floor, det.search.conf_threshold)
+        if det.search is not None:
+            floor = min(floor, det.search.conf_threshold)
         size_gate = True
     if conf_sweep and min(conf_sweep) < floor:
         raise UsageError(
@@ -188,13 +192,6 @@ def main(argv: list[str]) -> int:
         raise UsageError("--conf-sweep", args.conf_sweep, sweep_allowed) from None
     if any(not 0.0 <= t <= 1.0 for t in sweep):
         raise UsageError("--conf-sweep", args.conf_sweep, sweep_allowed)
-    if args.companion_view and (args.search_tiles > 1 or args.search_conf is not None):
-        raise UsageError(
-            "--companion-view",
-            True,
-            "without --search-tiles/--search-conf",
-            "it runs the companion's own search step",
-        )
     report: dict = {"model": args.model}
     if args.data is not None:
         report = evaluate_model(args.model, args.data, args.split, args.config)

@@ -95,10 +95,14 @@ def false_on_pad(boxes: np.ndarray, truth_px, counted: bool) -> int:
     if truth_px is None or len(boxes) == 0 or not counted:
         return 0
     b = np.asarray(boxes, dtype=np.float64).reshape(-1, 4)
-    cx, cy = (b[:, 0] + b[:, 2]) / 2, (b[:, 1] + b[:, 3]) / 2
-    inside = (truth_px[0] <= cx) & (cx <= truth_px[2]) & (truth_px[1] <= cy) & (cy <= truth_px[3])
     match = _matches(b, truth_px)
-    return int((inside & ~match).sum()) + _duplicates(match)
+    return int((_centred_in(b, truth_px) & ~match).sum()) + _duplicates(match)
+
+
+def _centred_in(boxes: np.ndarray, box_px) -> np.ndarray:
+    """Which of the (K,4) ``boxes`` have their centre inside ``box_px``."""
+    cx, cy = (boxes[:, 0] + boxes[:, 2]) / 2, (boxes[:, 1] + boxes[:, 3]) / 2
+    return (box_px[0] <= cx) & (cx <= box_px[2]) & (box_px[1] <= cy) & (cy <= box_px[3])
 
 
 def false_on_distractor(boxes: np.ndarray, truth_px, distractor_px) -> int:
@@ -107,9 +111,7 @@ def false_on_distractor(boxes: np.ndarray, truth_px, distractor_px) -> int:
     if distractor_px is None or len(boxes) == 0:
         return 0
     b = np.asarray(boxes, dtype=np.float64).reshape(-1, 4)
-    cx, cy = (b[:, 0] + b[:, 2]) / 2, (b[:, 1] + b[:, 3]) / 2
-    x0, y0, x1, y1 = distractor_px
-    inside = (x0 <= cx) & (cx <= x1) & (y0 <= cy) & (cy <= y1)
+    inside = _centred_in(b, distractor_px)
     if truth_px is not None:
         inside &= ~_matches(b, truth_px)
     return int(inside.sum())
@@ -179,7 +181,8 @@ class CompanionView:
     shorter side (a pad the companion tracks with the plain detector); otherwise the search step's
     (``search``, a :class:`companion.perception.tiled.TiledDetector`), gated the same way, as the companion
     does while nothing is tracked, the target is small or the plain detector missed it
-    (``companion/app.py``, ``_searching``). ``searched`` counts the frames that went to the search."""
+    (``companion/app.py``, ``_searching``). ``searched`` counts the frames that went to the search;
+    ``search`` None (the companion has none: search_tiles 0, or an ensemble) leaves the plain detector."""
 
     def __init__(self, detector, search, below_px: float) -> None:
         self.detector, self.search, self.below_px = detector, search, float(below_px)
@@ -188,23 +191,22 @@ class CompanionView:
     def detect_gated(self, image_bgr: np.ndarray, height_m: float, focal_px: float):
         self.frames += 1
         b, s = size_gate_filter(*_detect(self.detector, image_bgr), height_m, focal_px)
-        if len(b) and (np.minimum(b[:, 2] - b[:, 0], b[:, 3] - b[:, 1]) >= self.below_px).any():
+        if self.search is None or (
+            len(b) and (np.minimum(b[:, 2] - b[:, 0], b[:, 3] - b[:, 1]) >= self.below_px).any()
+        ):
             return b, s
         self.searched += 1
         return size_gate_filter(*_detect(self.search, image_bgr), height_m, focal_px)
 
 
 def companion_view(detector) -> CompanionView:
-    """:class:`CompanionView` of ``detector`` with the companion's default search settings
-    (``detector.search_tiles``, ``search_min_confidence``, ``search_below_px``)."""
+    """:class:`CompanionView` of ``detector`` with the companion's default search step
+    (:func:`companion.perception.tiled.search_detector`) and ``search_below_px``."""
     from companion.config import DetectorConfig as CompanionDetectorConfig
-    from companion.perception.tiled import TiledDetector
+    from companion.perception.tiled import search_detector
 
     d = CompanionDetectorConfig()
-    if d.search_tiles < 2:
-        raise ValueError("the companion's default detector.search_tiles is < 2: it has no search step")
-    search = TiledDetector(detector, d.search_tiles, conf_threshold=d.search_min_confidence)
-    return CompanionView(detector, search, d.search_below_px)
+    return CompanionView(detector, search_detector(d, detector), d.search_below_px)
 
 
 def _detect_gated(detector, image_bgr: np.ndarray, cam, pos_ned_m: np.ndarray, size_gate: bool):
