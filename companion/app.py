@@ -30,6 +30,7 @@ from companion.control.geometry import yaw_of
 from companion.mission import IDLE_TICK_PHASES, Action, Decision, Mission, Perception, VehicleView
 from companion.perception.boxes import size_plausible
 from companion.perception.integrate import DarkFrameIntegrator, Shot
+from companion.perception.pad_hint import PadHint
 from companion.tracking import Sort, TargetSelector, Track
 from msgs import (
     CompanionCommand,
@@ -141,6 +142,8 @@ class Runtime:
         self.search_frames = 0  # frames that went through the search step
         self.focus_frames = 0  # of those, the ones searched around the tracked target (detector.search_focus)
         self.size_rejected = 0  # detections ignored for a size no pad of pad_side_m has at that height
+        self.pad_hint = PadHint.from_config(cfg.detector)  # the landing site's survey, if given
+        self.hint_rejected = 0  # detections ignored for lying farther than pad_hint_radius_m from it
         d = cfg.detector  # dark frames from a still camera: detect on the integration of the last N
         self.integrator = DarkFrameIntegrator(
             d.integrate_frames, d.integrate_dark_below, d.integrate_max_shift_px, d.integrate_white
@@ -194,6 +197,7 @@ class Runtime:
                            frames_before_command=self.frames_before_command,
                            pose_timeouts=self.pose_timeouts, search_frames=self.search_frames,
                            focus_frames=self.focus_frames, size_rejected=self.size_rejected,
+                           hint_rejected=self.hint_rejected,
                            integrated_frames=self.integrator.integrated,
                            stale_poses_skipped=self.link.stale_poses_skipped)  # fmt: skip
         stages = {"loop": self.stages.snapshot()}
@@ -382,6 +386,10 @@ class Runtime:
             if size_plausible(d.box_xyxy_px, height_m, frame.intrinsics.fx, c.pad_side_m, c.size_gate_ratio)
         ]
         self.size_rejected += len(confident) - len(keep)
+        if self.pad_hint is not None:
+            sized, k = len(keep), frame.intrinsics
+            keep = [d for d in keep if self.pad_hint.admits(d[0], k, view.q_wxyz, view.pos_ned_m, height_m)]
+            self.hint_rejected += sized - len(keep)
         with self.stages.stage("track"):
             tracks = self.sort.update(keep)
             k = frame.intrinsics

@@ -80,6 +80,20 @@ class DetectorConfig(FrozenConfig):
         "vehicle's height, is within this factor of pad_side_m (cars, roof details and whole-frame boxes "
         "are not a 20 m pad); 0 = off",
     )
+    pad_hint_ne_m: tuple[float, float] | None = Field(
+        None,
+        description="the landing site's surveyed position (north, east) in the autopilot's local NED frame, "
+        "if the companion is told it: detections whose box centre, cast onto the ground, lies farther than "
+        "pad_hint_radius_m from it are ignored (another helipad nearby is not the target; "
+        "companion/perception/pad_hint.py); null = not told [m]",
+    )
+    pad_hint_radius_m: float = Field(
+        40.0,
+        gt=0,
+        le=2000,
+        description="how far from pad_hint_ne_m a detection may lie: the survey's error, the local frame's "
+        "drift and the ground cast's error at the top of the approach [m]",
+    )
     search_tiles: int = Field(
         2,
         ge=0,

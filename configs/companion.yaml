@@ -19,6 +19,8 @@ detector:
   num_threads: 1           # torch threads: on a shared 2-core computer, 2 threads spin against the SITL
   pad_side_m: 20.0         # the touchdown square; detections of another size at the vehicle's height are ignored
   size_gate_ratio: 2.0
+  pad_hint_ne_m: null      # the landing site's survey (north, east in local NED, m), if known: detections
+  pad_hint_radius_m: 40.0  # whose box centre casts farther than this from it are ignored (not the target)
   integrate_frames: 5       # dark frames: detect on the median of the last 5, aligned on the ground (night rain)
 tracker:                   # SORT, paper values
   max_age: 10

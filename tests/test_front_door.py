@@ -154,6 +154,8 @@ CASES = [
     C("make-model-view-twice", "groundstation", "make-model --view approach,approach --work {S}/out", "--view"),
     C("evaluate-sweep-not-numbers", "groundstation", "evaluate --model {MODEL} --sitl day --conf-sweep 0.5,high",
       "--conf-sweep"),
+    C("evaluate-pad-hint-without-view", "groundstation", "evaluate --model {MODEL} --sitl day --pad-hint 0,0",
+      "--pad-hint", "--companion-view"),
     C("dataset-merge-one-source", "groundstation", "dataset merge {S}/data --out {S}/out", "sources",
       "two or more", sub=True),
     # -- sitl ----------------------------------------------------------------------------------------

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import logging
+import math
 from pathlib import Path
 
 from companion.perception import load_detector
@@ -46,6 +47,7 @@ def evaluate_sitl(
     size_gate: bool = False,
     conf_sweep: tuple[float, ...] = (),
     companion: bool = False,
+    pad_hint: tuple[float, ...] | None = None,
 ) -> dict:
     """Score SITL frames per condition and band (see sitl_frames) and print the recall, precision and
     confidence tables; returns the report's ``sitl_frames`` and ``world_seed``."""
@@ -60,6 +62,9 @@ def evaluate_sitl(
             "without --search-tiles/--search-conf",
             "it runs the companion's own search step",
         )
+    if pad_hint is not None and not companion:
+        raise UsageError("--pad-hint", ",".join(f"{v:g}" for v in pad_hint), "with --companion-view",
+                         "the hint gates what the companion's tracker is given")  # fmt: skip
     det = load_detector(model)
     if search_tiles > 1:
         from companion.perception.tiled import TiledDetector
@@ -67,9 +72,11 @@ def evaluate_sitl(
         det = TiledDetector(det, search_tiles, conf_threshold=search_conf)
     floor = getattr(det, "conf_threshold", det.cfg.conf_threshold)
     if companion:
+        from companion.perception.pad_hint import PadHint
         from groundstation.perception.sitl_frames import companion_view
 
-        det = companion_view(det)
+        hint = None if pad_hint is None else PadHint(*pad_hint)
+        det = companion_view(det, hint)
         if det.search is not None:
             floor = min(floor, det.search.conf_threshold)
         size_gate = True
@@ -95,7 +102,12 @@ def evaluate_sitl(
     held = f", dark frames integrated over {integrate_frames}" if integrate_frames > 1 else ""
     gate = ", the companion's pad-size gate" if size_gate else ""
     if companion:
-        gate = f", the companion's view (search step on {det.searched} of {det.frames} frames, size gate)"
+        gate = f", the companion's view (search step on {det.searched} of {det.frames} frames, size gate"
+        if det.hint is not None:
+            h = det.hint
+            gate += f", pad hint ({h.north_m:g}, {h.east_m:g}) m +- {h.radius_m:g} m: {det.hint_rejected} "
+            gate += "detections ignored"
+        gate += ")"
     print(
         f"SITL frames, town layout {layout}, {frames_per_band} frames per band, seed {seed}{tiled}{held}{gate}"
     )
@@ -122,7 +134,25 @@ def evaluate_sitl(
         "conf_sweep": list(conf_sweep),
         "companion_view": companion,
         **({"searched_frames": det.searched, "frames": det.frames} if companion else {}),
+        "pad_hint": None if pad_hint is None else list(pad_hint),
+        **({"hint_rejected": det.hint_rejected} if pad_hint is not None else {}),
     }
+
+
+def parse_pad_hint(text: str) -> tuple[float, float, float]:
+    """``N,E`` or ``N,E,R`` (metres) -> (north, east, radius); R defaults to the companion's radius."""
+    from companion.config import DetectorConfig as CompanionDetectorConfig
+
+    allowed = "N,E or N,E,R in metres, R > 0"
+    try:
+        values = [float(v) for v in text.split(",")]
+    except ValueError:
+        raise UsageError("--pad-hint", text, allowed) from None
+    if len(values) == 2:
+        values.append(CompanionDetectorConfig().pad_hint_radius_m)
+    if len(values) != 3 or not values[2] > 0 or not all(map(math.isfinite, values)):
+        raise UsageError("--pad-hint", text, allowed)
+    return values[0], values[1], values[2]
 
 
 def main(argv: list[str]) -> int:
@@ -178,6 +208,13 @@ def main(argv: list[str]) -> int:
         help="SITL frames: comma-separated score floors (each at or above the model's threshold) at which "
         "to score the same detections again: recall per band and precision against the floor",
     )
+    p.add_argument(
+        "--pad-hint",
+        default=None,
+        metavar="N,E[,R]",
+        help="with --companion-view: the companion is told the pad lies within R m (default: the companion's "
+        "detector.pad_hint_radius_m) of (N, E) m in local NED (the town's pad is at home, 0,0)",
+    )
     p.add_argument("--split", default="val", choices=("train", "val"))
     p.add_argument("--report", default=None, help="write the metrics JSON here")
     p.add_argument("--config", default=str(DEFAULT_TRAIN_CONFIG), help="training config (thresholds)")
@@ -192,6 +229,7 @@ def main(argv: list[str]) -> int:
         raise UsageError("--conf-sweep", args.conf_sweep, sweep_allowed) from None
     if any(not 0.0 <= t <= 1.0 for t in sweep):
         raise UsageError("--conf-sweep", args.conf_sweep, sweep_allowed)
+    hint = None if args.pad_hint is None else parse_pad_hint(args.pad_hint)
     report: dict = {"model": args.model}
     if args.data is not None:
         report = evaluate_model(args.model, args.data, args.split, args.config)
@@ -209,6 +247,7 @@ def main(argv: list[str]) -> int:
             args.size_gate,
             sweep,
             args.companion_view,
+            hint,
         )
         plot = args.plot or (str(Path(args.report).with_suffix(".recall.png")) if args.report else None)
         if plot:

@@ -177,41 +177,53 @@ def size_gate_filter(boxes: np.ndarray, scores: np.ndarray, height_m: float, foc
 
 class CompanionView:
     """The detections the companion's tracker is given on a frame it sees for the first time or tracks:
-    the plain detector's, through the pad-size gate, when one of them is at least ``below_px`` on its
-    shorter side (a pad the companion tracks with the plain detector); otherwise the search step's
-    (``search``, a :class:`companion.perception.tiled.TiledDetector`), gated the same way, as the companion
-    does while nothing is tracked, the target is small or the plain detector missed it
-    (``companion/app.py``, ``_searching``). ``searched`` counts the frames that went to the search;
-    ``search`` None (the companion has none: search_tiles 0, or an ensemble) leaves the plain detector."""
+    the plain detector's, through the pad-size gate (and the pad hint, ``hint``, a
+    :class:`companion.perception.pad_hint.PadHint`, if the companion is given one), when one of them is at
+    least ``below_px`` on its shorter side (a pad the companion tracks with the plain detector); otherwise
+    the search step's (``search``, a :class:`companion.perception.tiled.TiledDetector`), gated the same
+    way, as the companion does while nothing is tracked, the target is small or the plain detector missed
+    it (``companion/app.py``, ``_searching``). ``searched`` counts the frames that went to the search,
+    ``hint_rejected`` the detections the hint took away; ``search`` None (the companion has none:
+    search_tiles 0, or an ensemble) leaves the plain detector."""
 
-    def __init__(self, detector, search, below_px: float) -> None:
-        self.detector, self.search, self.below_px = detector, search, float(below_px)
-        self.searched = self.frames = 0
+    def __init__(self, detector, search, below_px: float, hint=None) -> None:
+        self.detector, self.search, self.below_px, self.hint = detector, search, float(below_px), hint
+        self.searched = self.frames = self.hint_rejected = 0
 
-    def detect_gated(self, image_bgr: np.ndarray, height_m: float, focal_px: float):
+    def _gated(self, detector, image_bgr: np.ndarray, cam, pos_ned_m: np.ndarray, quat_wxyz):
+        height_m = float(-pos_ned_m[2])
+        b, s = size_gate_filter(*_detect(detector, image_bgr), height_m, cam.pinhole.fx)
+        if self.hint is None or not len(b):
+            return b, s
+        keep = np.array([self.hint.admits(x, cam.pinhole, quat_wxyz, pos_ned_m, height_m) for x in b])
+        self.hint_rejected += int((~keep).sum())
+        return b[keep], s[keep]
+
+    def detect_gated(self, image_bgr: np.ndarray, cam, pos_ned_m: np.ndarray, quat_wxyz):
         self.frames += 1
-        b, s = size_gate_filter(*_detect(self.detector, image_bgr), height_m, focal_px)
+        b, s = self._gated(self.detector, image_bgr, cam, pos_ned_m, quat_wxyz)
         if self.search is None or (
             len(b) and (np.minimum(b[:, 2] - b[:, 0], b[:, 3] - b[:, 1]) >= self.below_px).any()
         ):
             return b, s
         self.searched += 1
-        return size_gate_filter(*_detect(self.search, image_bgr), height_m, focal_px)
+        return self._gated(self.search, image_bgr, cam, pos_ned_m, quat_wxyz)
 
 
-def companion_view(detector) -> CompanionView:
+def companion_view(detector, hint=None) -> CompanionView:
     """:class:`CompanionView` of ``detector`` with the companion's default search step
-    (:func:`companion.perception.tiled.search_detector`) and ``search_below_px``."""
+    (:func:`companion.perception.tiled.search_detector`) and ``search_below_px``, and ``hint`` (a
+    :class:`companion.perception.pad_hint.PadHint`, or None: the companion is not told where the pad is)."""
     from companion.config import DetectorConfig as CompanionDetectorConfig
     from companion.perception.tiled import search_detector
 
     d = CompanionDetectorConfig()
-    return CompanionView(detector, search_detector(d, detector), d.search_below_px)
+    return CompanionView(detector, search_detector(d, detector), d.search_below_px, hint)
 
 
-def _detect_gated(detector, image_bgr: np.ndarray, cam, pos_ned_m: np.ndarray, size_gate: bool):
+def _detect_gated(detector, image_bgr: np.ndarray, cam, pos_ned_m: np.ndarray, quat_wxyz, size_gate: bool):
     if isinstance(detector, CompanionView):
-        return detector.detect_gated(image_bgr, float(-pos_ned_m[2]), cam.pinhole.fx)
+        return detector.detect_gated(image_bgr, cam, pos_ned_m, quat_wxyz)
     boxes, scores = _detect(detector, image_bgr)
     if size_gate and len(boxes):
         boxes, scores = size_gate_filter(boxes, scores, float(-pos_ned_m[2]), cam.pinhole.fx)
@@ -248,7 +260,7 @@ def probe_confidence(
         frame, image = still_view(cam, pos, q, _pose_time_s(k, cam, integrator), integrator)
         box = frame.pad_box_px
         found, conf, fp = score_frame(
-            *_detect_gated(detector, image, cam, pos, size_gate), box, box is not None
+            *_detect_gated(detector, image, cam, pos, q, size_gate), box, box is not None
         )
         confs.append(conf)
         fps += fp
@@ -302,7 +314,7 @@ def evaluate_on_sitl_frames(
                 q = euler_to_quat(0.0, 0.0, yaw)
                 frame, image = still_view(cam, pos, q, _pose_time_s(k, cam, integrator), integrator)
                 counted = visible_fraction(cam, pos, q, frame.pad_box_px) >= MIN_VISIBLE_FRACTION
-                dets = _detect_gated(detector, image, cam, pos, size_gate)
+                dets = _detect_gated(detector, image, cam, pos, q, size_gate)
                 found, conf, fp = score_frame(*dets, frame.pad_box_px, counted)
                 on_pad = false_on_pad(dets[0], frame.pad_box_px, counted)
                 dbox = distractor_box(cam, pos, q)

@@ -256,3 +256,65 @@ def test_the_rooftop_helipad_is_located_in_the_frame():
     assert false_on_distractor(on_it, None, box) == 1
     assert false_on_distractor(on_it, None, None) == 0
     assert false_on_distractor(on_it, on_it[0], box) == 0  # a box that is the pad is no false detection
+
+
+def test_the_pad_hint_admits_the_rendered_pad_and_drops_the_rooftop_helipad():
+    """The companion's pad hint on the SITL camera's own truth boxes: the pad's box, seen from a yawed pose
+    at the top of the start box, casts onto home; the rooftop helipad's, 110 m away, is ignored."""
+    from companion.perception.pad_hint import PadHint
+    from groundstation.perception.sitl_frames import distractor_box
+    from sitl.camera import Camera, euler_to_quat
+
+    cam = Camera.from_config(condition="day", seed=0)
+    hint = PadHint(0.0, 0.0, 40.0)
+    d = cam.world.cfg.distractor
+    for pos, yaw in (((-30.0, 35.0, -115.0), 2.2), ((10.0, -20.0, -60.0), -0.7), ((-60.0, 70.0, -90.0), 0.4)):
+        pos, q = np.array(pos), euler_to_quat(0.0, 0.0, yaw)
+        frame = cam.render(pos, q, np.zeros(3), np.zeros(3), 0.0)
+        if frame.pad_box_px is not None:  # a box cut by the image's edge has its centre off the pad's
+            b = frame.pad_box_px
+            cut = min(b[0], b[1]) <= 0 or max(b[2], b[3]) >= cam.pinhole.width_px
+            assert hint.distance_m(b, cam.pinhole, q, pos, -pos[2]) < (0.1 * -pos[2] if cut else 3.0)
+        roof = distractor_box(cam, pos, q)
+        if roof is not None:
+            assert hint.distance_m(roof, cam.pinhole, q, pos, -pos[2]) == pytest.approx(
+                float(np.hypot(d.north_m, d.east_m)), abs=8.0
+            )
+            assert not hint.admits(roof, cam.pinhole, q, pos, -pos[2])
+    assert frame.pad_box_px is not None and roof is not None  # the last pose sees both
+
+
+def test_the_companion_view_with_a_pad_hint_only_takes_detections_away(tmp_path):
+    argv = [
+        "--model",
+        "models/helipad.pt",
+        "--sitl",
+        "day",
+        "--sitl-frames-per-band",
+        "3",
+        "--companion-view",
+    ]
+    plain, hinted = tmp_path / "plain.json", tmp_path / "hint.json"
+    assert main([*argv, "--report", str(plain)]) == 0
+    assert main([*argv, "--pad-hint", "3,-4,40", "--report", str(hinted)]) == 0
+    a, b = (json.loads(p.read_text()) for p in (plain, hinted))
+    assert b["pad_hint"] == [3.0, -4.0, 40.0] and b["hint_rejected"] >= 0
+    for band in (*BANDS, "all"):
+        x, y = a["sitl_frames"]["day"][band], b["sitl_frames"]["day"][band]
+        assert y["false_per_frame"] <= x["false_per_frame"]
+        assert y["false_on_distractor_per_frame"] == 0.0
+        assert y["recall"] == x["recall"] or (np.isnan(x["recall"]) and np.isnan(y["recall"]))
+
+
+@pytest.mark.parametrize(
+    "extra, match",
+    [
+        (["--companion-view", "--pad-hint", "0"], "--pad-hint: got '0'"),
+        (["--companion-view", "--pad-hint", "0,0,-5"], "--pad-hint: got '0,0,-5'"),
+        (["--companion-view", "--pad-hint", "north,0"], "--pad-hint: got 'north,0'"),
+        (["--pad-hint", "0,0"], "--pad-hint: got '0,0,40'.*with --companion-view"),
+    ],
+)
+def test_a_malformed_or_misplaced_pad_hint_is_refused(extra, match):
+    with pytest.raises(ValueError, match=match):
+        main(["--model", "models/helipad.pt", "--sitl", "day", "--sitl-frames-per-band", "1", *extra])
