@@ -4,7 +4,7 @@
 
 Baselines measured in the same run: latency with 2 threads against 1 thread (and the 15 ms target,
 a fraction of the 100 ms camera period); training throughput at the shipped config. Accuracy: the
-shipped model on the held-out val split of make-model's dataset (regenerated if absent, seeded),
+shipped model on the held-out val split of make-model's satellite tiles (regenerated if absent, seeded),
 and recall / mean confidence on frames of the SITL camera per condition (a different world: the
 domain gap the BO service is meant to close).
 """

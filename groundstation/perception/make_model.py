@@ -1,9 +1,12 @@
 """``python -m groundstation make-model`` (``make model``): reproduce ``models/helipad.pt`` deterministically.
 
-Recipe: synthesise the HelipadCat-like dataset (``--n`` tiles, ``--data-seed``), then train from
-scratch with YOLO's default augmentation gains (scale 0.5, brightness/hsv_v 0.4, the paper's
-baseline before BO), seed 0, the epochs of configs/train.yaml unless ``--epochs``. Same recipe on
-the same software and thread count -> the same ``weights_sha256`` (see the report beside the model).
+Recipe: synthesise ``--n`` HelipadCat-like satellite tiles and ``--n`` approach tiles (``--data-seed``;
+the approach view's ground sample distances are those of 20-120 m through a 90 deg lens), merge them
+(satellite first, as ``dataset merge``), then train from scratch with YOLO's default augmentation gains
+(scale 0.5, brightness/hsv_v 0.4, the paper's baseline before BO) and no sensor effects, seed 0,
+``--epochs`` 12. Same recipe on the same software and thread count -> the same ``weights_sha256`` (see the
+report beside the model). ``--view satellite --epochs 24`` is the recipe of the satellite-only base
+``models/helipad_satellite.pt``, the base of the published experiments (experiments/paper3).
 """
 
 from __future__ import annotations
@@ -27,8 +30,11 @@ from msgs.cli import UsageError
 log = logging.getLogger(__name__)
 REPO = Path(__file__).resolve().parents[2]
 DEFAULT_N_TILES = 1500
-DEFAULT_EPOCHS = 24
-DEFAULT_VIEW = View.SATELLITE  # the view of the shipped model's tiles
+DEFAULT_EPOCHS = 12
+DEFAULT_VIEWS = (
+    View.SATELLITE,
+    View.APPROACH,
+)  # the views of the shipped model's tiles, merged in this order
 BASELINE_SCALE = 0.5  # YOLOv8 default `scale`
 BASELINE_BRIGHTNESS = 0.4  # YOLOv8 default `hsv_v`
 SITL_CONDITIONS = ["day", "dusk", "rain", "fog", "night", "night_rain"]
@@ -77,7 +83,7 @@ def main(argv: list[str]) -> int:
     p.add_argument("--out", default=str(REPO / "models" / "helipad.pt"), help="where the shipped model goes")
     p.add_argument(
         "--view",
-        default=DEFAULT_VIEW.value,
+        default=",".join(v.value for v in DEFAULT_VIEWS),
         help="synthetic tiles' view (dataset synth --view), or several comma-separated ("
         "'satellite,approach': --n tiles of each, merged as by dataset merge, in that order)",
     )
