@@ -285,15 +285,8 @@ def test_the_pad_hint_admits_the_rendered_pad_and_drops_the_rooftop_helipad():
 
 
 def test_the_companion_view_with_a_pad_hint_only_takes_detections_away(tmp_path):
-    argv = [
-        "--model",
-        "models/helipad.pt",
-        "--sitl",
-        "day",
-        "--sitl-frames-per-band",
-        "3",
-        "--companion-view",
-    ]
+    argv = ["--model", "models/helipad.pt", "--sitl", "day", "--sitl-frames-per-band", "3",
+            "--companion-view"]  # fmt: skip
     plain, hinted = tmp_path / "plain.json", tmp_path / "hint.json"
     assert main([*argv, "--report", str(plain)]) == 0
     assert main([*argv, "--pad-hint", "3,-4,40", "--report", str(hinted)]) == 0
