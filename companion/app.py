@@ -386,13 +386,13 @@ class Runtime:
             if size_plausible(d.box_xyxy_px, height_m, frame.intrinsics.fx, c.pad_side_m, c.size_gate_ratio)
         ]
         self.size_rejected += len(confident) - len(keep)
+        k = frame.intrinsics
         if self.pad_hint is not None:
-            sized, k = len(keep), frame.intrinsics
+            sized = len(keep)
             keep = [d for d in keep if self.pad_hint.admits(d[0], k, view.q_wxyz, view.pos_ned_m, height_m)]
             self.hint_rejected += sized - len(keep)
         with self.stages.stage("track"):
             tracks = self.sort.update(keep)
-            k = frame.intrinsics
             target = self.selector.select(tracks, (k.cx, k.cy))
         self._target = target
         self._publish_detections(frame, keep, target)

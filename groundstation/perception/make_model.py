@@ -31,10 +31,8 @@ log = logging.getLogger(__name__)
 REPO = Path(__file__).resolve().parents[2]
 DEFAULT_N_TILES = 1500
 DEFAULT_EPOCHS = 12
-DEFAULT_VIEWS = (
-    View.SATELLITE,
-    View.APPROACH,
-)  # the views of the shipped model's tiles, merged in this order
+# The views of the shipped model's tiles, merged in this order.
+DEFAULT_VIEWS = (View.SATELLITE, View.APPROACH)
 BASELINE_SCALE = 0.5  # YOLOv8 default `scale`
 BASELINE_BRIGHTNESS = 0.4  # YOLOv8 default `hsv_v`
 SITL_CONDITIONS = ["day", "dusk", "rain", "fog", "night", "night_rain"]
