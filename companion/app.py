@@ -28,7 +28,7 @@ from companion.camera import DecodedFrame, OpenCvCameraSource, ZenohCameraSource
 from companion.config import CompanionConfig
 from companion.control.geometry import yaw_of
 from companion.mission import IDLE_TICK_PHASES, Action, Decision, Mission, Perception, VehicleView
-from companion.perception.boxes import size_plausible
+from companion.perception.boxes import merge_same_pad, size_plausible
 from companion.perception.integrate import DarkFrameIntegrator, Shot
 from companion.perception.pad_hint import PadHint
 from companion.tracking import Sort, TargetSelector, Track
@@ -110,6 +110,14 @@ def _search_detector(cfg: CompanionConfig, detector):
     return search_detector(cfg.detector, detector)
 
 
+def merge_detections(dets: list[tuple], iou: float, nested_ios: float) -> list[tuple]:
+    """(box, confidence, box_std) detections with the boxes of one pad merged (``merge_same_pad``); a
+    merged one keeps its best member's confidence and box spread."""
+    boxes, scores, best = merge_same_pad(np.array([d[0] for d in dets]), np.array([d[1] for d in dets]),
+                                         iou, nested_ios)  # fmt: skip
+    return [(tuple(float(v) for v in b), dets[i][1], dets[i][2]) for b, i in zip(boxes, best, strict=True)]
+
+
 class Runtime:
     def __init__(self, cfg: CompanionConfig, detector, stats_path: Path | None = None):
         self.cfg = cfg
@@ -144,6 +152,7 @@ class Runtime:
         self.size_rejected = 0  # detections ignored for a size no pad of pad_side_m has at that height
         self.pad_hint = PadHint.from_config(cfg.detector)  # the landing site's survey, if given
         self.hint_rejected = 0  # detections ignored for lying farther than pad_hint_radius_m from it
+        self.merged = 0  # detections merged into a better one of the same pad (merge_iou, merge_nested_ios)
         d = cfg.detector  # dark frames from a still camera: detect on the integration of the last N
         self.integrator = DarkFrameIntegrator(
             d.integrate_frames, d.integrate_dark_below, d.integrate_max_shift_px, d.integrate_white
@@ -197,7 +206,7 @@ class Runtime:
                            frames_before_command=self.frames_before_command,
                            pose_timeouts=self.pose_timeouts, search_frames=self.search_frames,
                            focus_frames=self.focus_frames, size_rejected=self.size_rejected,
-                           hint_rejected=self.hint_rejected,
+                           hint_rejected=self.hint_rejected, merged=self.merged,
                            integrated_frames=self.integrator.integrated,
                            stale_poses_skipped=self.link.stale_poses_skipped)  # fmt: skip
         stages = {"loop": self.stages.snapshot()}
@@ -391,6 +400,10 @@ class Runtime:
             sized = len(keep)
             keep = [d for d in keep if self.pad_hint.admits(d[0], k, view.q_wxyz, view.pos_ned_m, height_m)]
             self.hint_rejected += sized - len(keep)
+        if len(keep) > 1:
+            gated = len(keep)
+            keep = merge_detections(keep, c.merge_iou, c.merge_nested_ios)
+            self.merged += gated - len(keep)
         with self.stages.stage("track"):
             tracks = self.sort.update(keep)
             target = self.selector.select(tracks, (k.cx, k.cy))

@@ -94,6 +94,21 @@ class DetectorConfig(FrozenConfig):
         description="how far from pad_hint_ne_m a detection may lie: the survey's error, the local frame's "
         "drift and the ground cast's error at the top of the approach [m]",
     )
+    merge_iou: float = Field(
+        0.3,
+        ge=0,
+        le=1,
+        description="after the gates, a box overlapping a better one by more than this IoU is the same pad: "
+        "they merge into their score-weighted mean (a tight and a loose box of one pad); 1 = off",
+    )
+    merge_nested_ios: float = Field(
+        0.8,
+        ge=0,
+        le=1,
+        description="... and so is one with this share of the smaller box inside the other (the pad's "
+        "marking inside the pad, the pad inside its pavement: nested boxes of a pad's size are one pad); "
+        "0 = off",
+    )
     search_tiles: int = Field(
         2,
         ge=0,

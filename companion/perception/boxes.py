@@ -50,6 +50,54 @@ def nms(boxes: np.ndarray, scores: np.ndarray, iou_threshold: float, max_keep: i
     return np.asarray(keep, dtype=np.int64)
 
 
+def box_ios_np(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Pairwise intersection over the smaller box's area of (N,4) and (M,4) corner boxes -> (N,M): 1
+    where one box lies wholly inside the other, whatever their sizes (IoU is small for such a pair)."""
+    a = np.asarray(a, dtype=np.float64).reshape(-1, 4)
+    b = np.asarray(b, dtype=np.float64).reshape(-1, 4)
+    lt = np.maximum(a[:, None, :2], b[None, :, :2])
+    rb = np.minimum(a[:, None, 2:], b[None, :, 2:])
+    inter = np.clip(rb - lt, 0.0, None).prod(axis=2)
+    area_a = (a[:, 2] - a[:, 0]).clip(0) * (a[:, 3] - a[:, 1]).clip(0)
+    area_b = (b[:, 2] - b[:, 0]).clip(0) * (b[:, 3] - b[:, 1]).clip(0)
+    small = np.minimum(area_a[:, None], area_b[None, :])
+    return np.where(small > 0, inter / np.where(small > 0, small, 1.0), 0.0)
+
+
+def merge_same_pad(
+    boxes: np.ndarray, scores: np.ndarray, iou_threshold: float, nested_ios: float
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Boxes of one pad merged into one: (K,4) boxes, (K,) scores and (K,) index of each group's best box.
+
+    The best remaining box takes every other box that overlaps it by more than ``iou_threshold`` IoU
+    or, with ``nested_ios`` > 0, of which that share of the smaller one lies inside the other (the
+    pad's marking boxed inside the pad, the pad inside its pavement). The group becomes the
+    score-weighted mean of its boxes with its best score: a box too tight and one too loose on the same
+    pad give one box between them. Meant for boxes that already passed a size gate (boxes of a pad's
+    size only), where nested boxes cannot be two pads. Best first, stable on ties."""
+    b = np.asarray(boxes, dtype=np.float64).reshape(-1, 4)
+    s = np.asarray(scores, dtype=np.float64).reshape(-1)
+    order = np.argsort(-s, kind="stable")
+    out_b, out_s, best = [], [], []
+    while order.size:
+        i = int(order[0])
+        same = box_iou_np(b[i : i + 1], b[order])[0] > iou_threshold
+        if nested_ios > 0.0:
+            same |= box_ios_np(b[i : i + 1], b[order])[0] >= nested_ios
+        same[0] = True
+        group = order[same]
+        w = s[group]
+        out_b.append((b[group] * w[:, None]).sum(axis=0) / w.sum() if w.sum() > 0 else b[i])
+        out_s.append(s[i])
+        best.append(i)
+        order = order[~same]
+    return (
+        np.asarray(out_b, dtype=np.float64).reshape(-1, 4),
+        np.asarray(out_s, dtype=np.float64),
+        np.asarray(best, dtype=np.int64),
+    )
+
+
 def ground_side_m(box: tuple[float, float, float, float], height_m: float, focal_px: float) -> float:
     """The longer side of ``box`` as a length on level ground ``height_m`` below a nadir camera [m]
     (the longer side, so a pad cut by the image's edge along one axis still measures its whole side)."""

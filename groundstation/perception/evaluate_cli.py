@@ -48,6 +48,7 @@ def evaluate_sitl(
     conf_sweep: tuple[float, ...] = (),
     companion: bool = False,
     pad_hint: tuple[float, ...] | None = None,
+    merge: bool = True,
 ) -> dict:
     """Score SITL frames per condition and band (see sitl_frames) and print the recall, precision and
     confidence tables; returns the report's ``sitl_frames`` and ``world_seed``."""
@@ -65,6 +66,9 @@ def evaluate_sitl(
     if pad_hint is not None and not companion:
         raise UsageError("--pad-hint", ",".join(f"{v:g}" for v in pad_hint), "with --companion-view",
                          "the hint gates what the companion's tracker is given")  # fmt: skip
+    if not merge and not companion:
+        raise UsageError("--no-merge", True, "with --companion-view",
+                         "only the companion merges the boxes of one pad")  # fmt: skip
     det = load_detector(model)
     if search_tiles > 1:
         from companion.perception.tiled import TiledDetector
@@ -76,7 +80,7 @@ def evaluate_sitl(
         from groundstation.perception.sitl_frames import companion_view
 
         hint = None if pad_hint is None else PadHint(*pad_hint)
-        det = companion_view(det, hint)
+        det = companion_view(det, hint, merge)
         if det.search is not None:
             floor = min(floor, det.search.conf_threshold)
         size_gate = True
@@ -107,6 +111,7 @@ def evaluate_sitl(
             h = det.hint
             gate += f", pad hint ({h.north_m:g}, {h.east_m:g}) m +- {h.radius_m:g} m: {det.hint_rejected} "
             gate += "detections ignored"
+        gate += f", {det.merged} boxes merged into another of the same pad" if det.merge else ", no merging"
         gate += ")"
     print(
         f"SITL frames, town layout {layout}, {frames_per_band} frames per band, seed {seed}{tiled}{held}{gate}"
@@ -136,6 +141,11 @@ def evaluate_sitl(
         **({"searched_frames": det.searched, "frames": det.frames} if companion else {}),
         "pad_hint": None if pad_hint is None else list(pad_hint),
         **({"hint_rejected": det.hint_rejected} if pad_hint is not None else {}),
+        **(
+            {"merge": None if det.merge is None else list(det.merge), "merged": det.merged}
+            if companion
+            else {}
+        ),
     }
 
 
@@ -215,6 +225,12 @@ def main(argv: list[str]) -> int:
         help="with --companion-view: the companion is told the pad lies within R m (default: the companion's "
         "detector.pad_hint_radius_m) of (N, E) m in local NED (the town's pad is at home, 0,0)",
     )
+    p.add_argument(
+        "--no-merge",
+        action="store_true",
+        help="with --companion-view: leave the boxes of one pad unmerged (detector.merge_iou, "
+        "merge_nested_ios off), to see what merging them does",
+    )
     p.add_argument("--split", default="val", choices=("train", "val"))
     p.add_argument("--report", default=None, help="write the metrics JSON here")
     p.add_argument("--config", default=str(DEFAULT_TRAIN_CONFIG), help="training config (thresholds)")
@@ -248,6 +264,7 @@ def main(argv: list[str]) -> int:
             sweep,
             args.companion_view,
             hint,
+            not args.no_merge,
         )
         plot = args.plot or (str(Path(args.report).with_suffix(".recall.png")) if args.report else None)
         if plot:

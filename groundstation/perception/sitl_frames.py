@@ -27,7 +27,7 @@ import logging
 
 import numpy as np
 
-from companion.perception.boxes import box_iou_np
+from companion.perception.boxes import box_iou_np, merge_same_pad
 
 log = logging.getLogger(__name__)
 
@@ -182,22 +182,29 @@ class CompanionView:
     least ``below_px`` on its shorter side (a pad the companion tracks with the plain detector); otherwise
     the search step's (``search``, a :class:`companion.perception.tiled.TiledDetector`), gated the same
     way, as the companion does while nothing is tracked, the target is small or the plain detector missed
-    it (``companion/app.py``, ``_searching``). ``searched`` counts the frames that went to the search,
-    ``hint_rejected`` the detections the hint took away; ``search`` None (the companion has none:
+    it (``companion/app.py``, ``_searching``). ``merge``: (IoU, nested share) with which the boxes left
+    are merged as the companion merges the boxes of one pad (``merge_same_pad``), None for none.
+    ``searched`` counts the frames that went to the search, ``hint_rejected`` the detections the hint
+    took away, ``merged`` those merged into a better one; ``search`` None (the companion has none:
     search_tiles 0, or an ensemble) leaves the plain detector."""
 
-    def __init__(self, detector, search, below_px: float, hint=None) -> None:
+    def __init__(self, detector, search, below_px: float, hint=None, merge=None) -> None:
         self.detector, self.search, self.below_px, self.hint = detector, search, float(below_px), hint
-        self.searched = self.frames = self.hint_rejected = 0
+        self.merge = merge
+        self.searched = self.frames = self.hint_rejected = self.merged = 0
 
     def _gated(self, detector, image_bgr: np.ndarray, cam, pos_ned_m: np.ndarray, quat_wxyz):
         height_m = float(-pos_ned_m[2])
         b, s = size_gate_filter(*_detect(detector, image_bgr), height_m, cam.pinhole.fx)
-        if self.hint is None or not len(b):
+        if self.hint is not None and len(b):
+            keep = np.array([self.hint.admits(x, cam.pinhole, quat_wxyz, pos_ned_m, height_m) for x in b])
+            self.hint_rejected += int((~keep).sum())
+            b, s = b[keep], s[keep]
+        if len(b) < 2 or self.merge is None:
             return b, s
-        keep = np.array([self.hint.admits(x, cam.pinhole, quat_wxyz, pos_ned_m, height_m) for x in b])
-        self.hint_rejected += int((~keep).sum())
-        return b[keep], s[keep]
+        merged, scores, _ = merge_same_pad(b, s, *self.merge)
+        self.merged += len(b) - len(merged)
+        return merged, scores
 
     def detect_gated(self, image_bgr: np.ndarray, cam, pos_ned_m: np.ndarray, quat_wxyz):
         self.frames += 1
@@ -210,15 +217,18 @@ class CompanionView:
         return self._gated(self.search, image_bgr, cam, pos_ned_m, quat_wxyz)
 
 
-def companion_view(detector, hint=None) -> CompanionView:
+def companion_view(detector, hint=None, merge: bool = True) -> CompanionView:
     """:class:`CompanionView` of ``detector`` with the companion's default search step
     (:func:`companion.perception.tiled.search_detector`) and ``search_below_px``, and ``hint`` (a
-    :class:`companion.perception.pad_hint.PadHint`, or None: the companion is not told where the pad is)."""
+    :class:`companion.perception.pad_hint.PadHint`, or None: the companion is not told where the pad is),
+    merging the boxes of one pad with the companion's defaults (``merge_iou``, ``merge_nested_ios``)
+    unless ``merge`` is False."""
     from companion.config import DetectorConfig as CompanionDetectorConfig
     from companion.perception.tiled import search_detector
 
     d = CompanionDetectorConfig()
-    return CompanionView(detector, search_detector(d, detector), d.search_below_px, hint)
+    pair = (d.merge_iou, d.merge_nested_ios) if merge else None
+    return CompanionView(detector, search_detector(d, detector), d.search_below_px, hint, pair)
 
 
 def _detect_gated(detector, image_bgr: np.ndarray, cam, pos_ned_m: np.ndarray, quat_wxyz, size_gate: bool):

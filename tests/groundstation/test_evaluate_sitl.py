@@ -311,3 +311,29 @@ def test_the_companion_view_with_a_pad_hint_only_takes_detections_away(tmp_path)
 def test_a_malformed_or_misplaced_pad_hint_is_refused(extra, match):
     with pytest.raises(ValueError, match=match):
         main(["--model", "models/helipad.pt", "--sitl", "day", "--sitl-frames-per-band", "1", *extra])
+
+
+def test_merging_the_boxes_of_one_pad_takes_away_only_false_detections_on_it():
+    """Low over the pad the detector boxes its marking inside it and the pad with its pavement beside the
+    pad itself: the companion's merge makes them one box, so the on-pad false detections go and the pad
+    is still found wherever it was found without merging (town layout 7, 20-40 m, the shipped model)."""
+    from companion.perception.loading import load_detector
+    from groundstation.perception.sitl_frames import companion_view, evaluate_on_sitl_frames
+
+    det = load_detector("models/helipad.pt")
+    views = {m: companion_view(det, merge=m) for m in (False, True)}
+    r = {
+        m: evaluate_on_sitl_frames(v, ["day"], 8, 0, ((20.0, 40.0),), world_seed=7, probe=False)["day"]["all"]
+        for m, v in views.items()
+    }
+    assert views[False].merged == 0 and views[True].merged > 0
+    assert r[True]["false_on_pad_per_frame"] < r[False]["false_on_pad_per_frame"]
+    assert r[True]["false_per_frame"] < r[False]["false_per_frame"]
+    assert r[True]["recall"] >= r[False]["recall"]
+
+
+def test_no_merge_needs_the_companion_view():
+    from msgs.cli import UsageError
+
+    with pytest.raises(UsageError, match="--no-merge.*with --companion-view"):
+        main(["--model", "models/helipad.pt", "--sitl", "day", "--sitl-frames-per-band", "1", "--no-merge"])
