@@ -99,7 +99,8 @@ class DetectorConfig(FrozenConfig):
         ge=0,
         le=1,
         description="after the gates, a box overlapping a better one by more than this IoU is the same pad: "
-        "they merge into their score-weighted mean (a tight and a loose box of one pad); 1 = off",
+        "they merge into one box on the best one's centre with their score-weighted mean size (a tight and a "
+        "loose box of one pad); 1 = off",
     )
     merge_nested_ios: float = Field(
         0.8,

@@ -22,7 +22,7 @@ detector:
   pad_hint_ne_m: null      # the landing site's survey (north, east in local NED, m), if known: detections
   pad_hint_radius_m: 40.0  # whose box centre casts farther than this from it are ignored (not the target)
   merge_iou: 0.3           # boxes left that overlap by more than this IoU, or lie one 80% inside the other,
-  merge_nested_ios: 0.8    # are one pad (its marking, the pad, its pavement): merged into their weighted mean
+  merge_nested_ios: 0.8    # are one pad (its marking, the pad, its pavement): one box, the best's centre
   integrate_frames: 5       # dark frames: detect on the median of the last 5, aligned on the ground (night rain)
 tracker:                   # SORT, paper values
   max_age: 10

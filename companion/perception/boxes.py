@@ -71,10 +71,13 @@ def merge_same_pad(
 
     The best remaining box takes every other box that overlaps it by more than ``iou_threshold`` IoU
     or, with ``nested_ios`` > 0, of which that share of the smaller one lies inside the other (the
-    pad's marking boxed inside the pad, the pad inside its pavement). The group becomes the
-    score-weighted mean of its boxes with its best score: a box too tight and one too loose on the same
-    pad give one box between them. Meant for boxes that already passed a size gate (boxes of a pad's
-    size only), where nested boxes cannot be two pads. Best first, stable on ties."""
+    pad's marking boxed inside the pad, the pad inside its pavement). The group becomes one box with
+    its best score, centred where its best box is and as wide and tall as the score-weighted mean of
+    its boxes: a box too tight and one too loose on the same pad bracket its extent, but pavement is
+    seldom centred on the pad it holds, so only the best box places it (averaging the centres as well
+    put day landings 0.15 m farther from the pad centre on average: docs/design.md). Meant for boxes
+    that already passed a size gate (boxes of a pad's size only), where nested boxes cannot be two
+    pads. Best first, stable on ties."""
     b = np.asarray(boxes, dtype=np.float64).reshape(-1, 4)
     s = np.asarray(scores, dtype=np.float64).reshape(-1)
     order = np.argsort(-s, kind="stable")
@@ -87,7 +90,10 @@ def merge_same_pad(
         same[0] = True
         group = order[same]
         w = s[group]
-        out_b.append((b[group] * w[:, None]).sum(axis=0) / w.sum() if w.sum() > 0 else b[i])
+        sides = b[group, 2:] - b[group, :2]
+        size = (sides * w[:, None]).sum(axis=0) / w.sum() if w.sum() > 0 else sides[0]
+        centre = 0.5 * (b[i, :2] + b[i, 2:])
+        out_b.append(np.concatenate([centre - 0.5 * size, centre + 0.5 * size]))
         out_s.append(s[i])
         best.append(i)
         order = order[~same]

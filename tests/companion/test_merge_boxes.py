@@ -1,5 +1,6 @@
-"""Merging the boxes of one pad (``merge_same_pad``): nested and overlapping boxes become their
-score-weighted mean, boxes of other objects stay apart, and either rule can be turned off."""
+"""Merging the boxes of one pad (``merge_same_pad``): nested and overlapping boxes become one, centred on
+the best and of their score-weighted mean size; boxes of other objects stay apart, and either rule can
+be turned off."""
 
 from __future__ import annotations
 
@@ -29,8 +30,9 @@ def test_nested_boxes_of_one_pad_become_their_weighted_mean():
     scores = np.array([0.9, 0.6, 0.5, 0.3])
     merged, s, best = merge_same_pad(boxes, scores, 0.3, 0.8)
     assert merged.shape == (2, 4) and list(best) == [0, 1]
-    expect = (0.9 * np.array(MARKING) + 0.5 * np.array(PAD) + 0.3 * np.array(PAVED)) / 1.7
-    assert np.allclose(merged[0], expect)
+    side = (0.9 * 70.0 + 0.5 * 100.0 + 0.3 * 150.0) / 1.7  # the weighted mean size ...
+    assert np.allclose(merged[0], [150 - side / 2, 150 - side / 2, 150 + side / 2, 150 + side / 2])
+    # ... about the best box's centre (150, 150), not the pavement's (155, 145)
     assert np.allclose(merged[1], OTHER)
     assert list(s) == [0.9, 0.6]
 

@@ -74,14 +74,17 @@ def test_with_a_hint_the_rooftop_helipad_is_dropped_too():
 
 
 def test_the_boxes_of_one_pad_merge_into_one_between_them():
-    """The pad's marking boxed inside it (14 m of 20) and the pad boxed with its pavement (28 m): one pad,
-    one box, the score-weighted mean; the rooftop helipad 110 m away stays a box of its own."""
-    boxes = [box_on((0.0, 0.0), 14.0), box_on((0.0, 0.0), 28.0), box_on((-70.0, 85.0), 15.0)]
+    """The pad's marking boxed inside it (14 m of 20) and the pad boxed with its pavement, off its centre
+    (28 m): one pad, one box, on the marking's centre with the score-weighted mean size; the rooftop
+    helipad 110 m away stays a box of its own."""
+    boxes = [box_on((0.0, 0.0), 14.0), box_on((2.0, 3.0), 28.0), box_on((-70.0, 85.0), 15.0)]
     rt = perceive({}, boxes, [0.9, 0.3, 0.8])
     assert (rt.size_rejected, rt.hint_rejected, rt.merged) == (0, 0, 1)
     assert len(rt.published.boxes_px) == 2
-    mean = (0.9 * np.array(boxes[0]) + 0.3 * np.array(boxes[1])) / 1.2
-    assert np.allclose(rt.published.boxes_px[0], mean, atol=1e-3)
+    a, b = np.array(boxes[0]), np.array(boxes[1])
+    side = (0.9 * (a[2:] - a[:2]) + 0.3 * (b[2:] - b[:2])) / 1.2
+    centre = 0.5 * (a[:2] + a[2:])
+    assert np.allclose(rt.published.boxes_px[0], [*(centre - side / 2), *(centre + side / 2)], atol=1e-3)
     assert rt.published.confidences[0] == 0.9  # the best member's score
     assert np.allclose(rt.published.boxes_px[1], boxes[2], atol=1e-3)
 
