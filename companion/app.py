@@ -28,7 +28,7 @@ from companion.camera import DecodedFrame, OpenCvCameraSource, ZenohCameraSource
 from companion.config import CompanionConfig
 from companion.control.geometry import yaw_of
 from companion.mission import IDLE_TICK_PHASES, Action, Decision, Mission, Perception, VehicleView
-from companion.perception.boxes import merge_same_pad, size_plausible
+from companion.perception.gates import gate_detections
 from companion.perception.integrate import DarkFrameIntegrator, Shot
 from companion.perception.pad_hint import PadHint
 from companion.tracking import Sort, TargetSelector, Track
@@ -108,14 +108,6 @@ def _search_detector(cfg: CompanionConfig, detector):
     from companion.perception.tiled import search_detector
 
     return search_detector(cfg.detector, detector)
-
-
-def merge_detections(dets: list[tuple], iou: float, nested_ios: float) -> list[tuple]:
-    """(box, confidence, box_std) detections with the boxes of one pad merged (``merge_same_pad``); a
-    merged one keeps its best member's confidence and box spread."""
-    boxes, scores, best = merge_same_pad(np.array([d[0] for d in dets]), np.array([d[1] for d in dets]),
-                                         iou, nested_ios)  # fmt: skip
-    return [(tuple(float(v) for v in b), dets[i][1], dets[i][2]) for b, i in zip(boxes, best, strict=True)]
 
 
 class Runtime:
@@ -389,21 +381,15 @@ class Runtime:
         c = self.cfg.detector
         height_m = view.height_m
         confident = [d for d in dets if d.confidence >= c.min_confidence]
-        keep = [
-            (d.box_xyxy_px, d.confidence, d.box_std_px)
-            for d in confident
-            if size_plausible(d.box_xyxy_px, height_m, frame.intrinsics.fx, c.pad_side_m, c.size_gate_ratio)
-        ]
-        self.size_rejected += len(confident) - len(keep)
         k = frame.intrinsics
-        if self.pad_hint is not None:
-            sized = len(keep)
-            keep = [d for d in keep if self.pad_hint.admits(d[0], k, view.q_wxyz, view.pos_ned_m, height_m)]
-            self.hint_rejected += sized - len(keep)
-        if len(keep) > 1:
-            gated = len(keep)
-            keep = merge_detections(keep, c.merge_iou, c.merge_nested_ios)
-            self.merged += gated - len(keep)
+        g = gate_detections([d.box_xyxy_px for d in confident], [d.confidence for d in confident], k,
+                            view.q_wxyz, view.pos_ned_m, height_m, c.pad_side_m, c.size_gate_ratio,
+                            self.pad_hint, (c.merge_iou, c.merge_nested_ios))  # fmt: skip
+        self.size_rejected += g.size_rejected
+        self.hint_rejected += g.hint_rejected
+        self.merged += g.merged
+        keep = [(tuple(float(v) for v in b), confident[i].confidence, confident[i].box_std_px)
+                for b, i in zip(g.boxes, g.source, strict=True)]  # fmt: skip
         with self.stages.stage("track"):
             tracks = self.sort.update(keep)
             target = self.selector.select(tracks, (k.cx, k.cy))

@@ -27,7 +27,7 @@ import logging
 
 import numpy as np
 
-from companion.perception.boxes import box_iou_np, merge_same_pad
+from companion.perception.boxes import box_iou_np
 
 log = logging.getLogger(__name__)
 
@@ -183,7 +183,8 @@ class CompanionView:
     the search step's (``search``, a :class:`companion.perception.tiled.TiledDetector`), gated the same
     way, as the companion does while nothing is tracked, the target is small or the plain detector missed
     it (``companion/app.py``, ``_searching``). ``merge``: (IoU, nested share) with which the boxes left
-    are merged as the companion merges the boxes of one pad (``merge_same_pad``), None for none.
+    are merged as the companion merges the boxes of one pad, None for none; the gates are the
+    companion's own (``companion.perception.gates.gate_detections``).
     ``searched`` counts the frames that went to the search, ``hint_rejected`` the detections the hint
     took away, ``merged`` those merged into a better one; ``search`` None (the companion has none:
     search_tiles 0, or an ensemble) leaves the plain detector."""
@@ -194,17 +195,15 @@ class CompanionView:
         self.searched = self.frames = self.hint_rejected = self.merged = 0
 
     def _gated(self, detector, image_bgr: np.ndarray, cam, pos_ned_m: np.ndarray, quat_wxyz):
-        height_m = float(-pos_ned_m[2])
-        b, s = size_gate_filter(*_detect(detector, image_bgr), height_m, cam.pinhole.fx)
-        if self.hint is not None and len(b):
-            keep = np.array([self.hint.admits(x, cam.pinhole, quat_wxyz, pos_ned_m, height_m) for x in b])
-            self.hint_rejected += int((~keep).sum())
-            b, s = b[keep], s[keep]
-        if len(b) < 2 or self.merge is None:
-            return b, s
-        merged, scores, _ = merge_same_pad(b, s, *self.merge)
-        self.merged += len(b) - len(merged)
-        return merged, scores
+        from companion.config import DetectorConfig as CompanionDetectorConfig
+        from companion.perception.gates import gate_detections
+
+        d = CompanionDetectorConfig()
+        g = gate_detections(*_detect(detector, image_bgr), cam.pinhole, quat_wxyz, pos_ned_m,
+                            float(-pos_ned_m[2]), d.pad_side_m, d.size_gate_ratio, self.hint, self.merge)  # fmt: skip
+        self.hint_rejected += g.hint_rejected
+        self.merged += g.merged
+        return g.boxes, g.scores
 
     def detect_gated(self, image_bgr: np.ndarray, cam, pos_ned_m: np.ndarray, quat_wxyz):
         self.frames += 1
