@@ -88,11 +88,20 @@ class DetectorConfig(FrozenConfig):
         "companion/perception/pad_hint.py); null = not told [m]",
     )
     pad_hint_radius_m: float = Field(
-        40.0,
+        15.0,
         gt=0,
         le=2000,
-        description="how far from pad_hint_ne_m a detection may lie: the survey's error, the local frame's "
-        "drift and the ground cast's error at the top of the approach [m]",
+        description="how far from pad_hint_ne_m a detection seen from the ground may lie: half the pad's side "
+        "(a box around the part of the pad in view is centred off its centre) plus the survey's error and the "
+        "local frame's drift [m]",
+    )
+    pad_hint_radius_per_m: float = Field(
+        0.2,
+        ge=0,
+        le=10,
+        description="... plus this much per metre of height: the ground cast's angular error (attitude, the "
+        "camera's mounting, the height, a loose box), 0.2 ~ 11 deg: 39 m at the top of the approach, 120 m; "
+        "0 = one radius at every height [m/m]",
     )
     merge_iou: float = Field(
         0.3,

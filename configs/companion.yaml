@@ -20,7 +20,8 @@ detector:
   pad_side_m: 20.0         # the touchdown square; detections of another size at the vehicle's height are ignored
   size_gate_ratio: 2.0
   pad_hint_ne_m: null      # the landing site's survey (north, east in local NED, m), if known: detections
-  pad_hint_radius_m: 40.0  # whose box centre casts farther than this from it are ignored (not the target)
+  pad_hint_radius_m: 15.0  # whose box centre casts farther than 15 m + 0.2 m per metre of height from it
+  pad_hint_radius_per_m: 0.2   # are ignored (not the target); the gate grows with the cast's error
   merge_iou: 0.3           # boxes left that overlap by more than this IoU, or lie one 80% inside the other,
   merge_nested_ios: 0.8    # are one pad (its marking, the pad, its pavement): one box, the best's centre
   integrate_frames: 5       # dark frames: detect on the median of the last 5, aligned on the ground (night rain)

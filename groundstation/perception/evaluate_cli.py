@@ -149,20 +149,23 @@ def evaluate_sitl(
     }
 
 
-def parse_pad_hint(text: str) -> tuple[float, float, float]:
-    """``N,E`` or ``N,E,R`` (metres) -> (north, east, radius); R defaults to the companion's radius."""
+def parse_pad_hint(text: str) -> tuple[float, float, float, float]:
+    """``N,E``, ``N,E,R`` or ``N,E,R,G`` (metres; G metres per metre of height) -> (north, east, radius at
+    the ground, growth); R and G default to the companion's ``pad_hint_radius_m`` and ``pad_hint_radius_per_m``."""
     from companion.config import DetectorConfig as CompanionDetectorConfig
 
-    allowed = "N,E or N,E,R in metres, R > 0"
+    allowed = "N,E or N,E,R or N,E,R,G: metres, R > 0, G >= 0 (metres per metre of height)"
     try:
         values = [float(v) for v in text.split(",")]
     except ValueError:
         raise UsageError("--pad-hint", text, allowed) from None
-    if len(values) == 2:
-        values.append(CompanionDetectorConfig().pad_hint_radius_m)
-    if len(values) != 3 or not values[2] > 0 or not all(map(math.isfinite, values)):
+    d = CompanionDetectorConfig()
+    defaults = [d.pad_hint_radius_m, d.pad_hint_radius_per_m]
+    if 2 <= len(values) < 4:
+        values += defaults[len(values) - 2 :]
+    if len(values) != 4 or not values[2] > 0 or values[3] < 0 or not all(map(math.isfinite, values)):
         raise UsageError("--pad-hint", text, allowed)
-    return values[0], values[1], values[2]
+    return values[0], values[1], values[2], values[3]
 
 
 def main(argv: list[str]) -> int:
@@ -221,9 +224,10 @@ def main(argv: list[str]) -> int:
     p.add_argument(
         "--pad-hint",
         default=None,
-        metavar="N,E[,R]",
-        help="with --companion-view: the companion is told the pad lies within R m (default: the companion's "
-        "detector.pad_hint_radius_m) of (N, E) m in local NED (the town's pad is at home, 0,0)",
+        metavar="N,E[,R[,G]]",
+        help="with --companion-view: the companion is told the pad lies within R + G x height m (default: the "
+        "companion's detector.pad_hint_radius_m, pad_hint_radius_per_m) of (N, E) m in local NED (the town's "
+        "pad is at home, 0,0)",
     )
     p.add_argument(
         "--no-merge",

@@ -48,6 +48,25 @@ def test_the_radius_is_the_limit():
     assert not hint.admits(box_around((41.0, 0.0), pos, q), K, q, pos, 100.0)
 
 
+def test_the_radius_grows_with_the_height_as_the_casts_error_does():
+    """15 m at the ground plus 0.2 m per metre of height (the companion's defaults): a roof 30 m from the
+    survey (the vertiport's terminal beside its pad) is dropped when seen from 25 m, where the cast is good
+    to a few metres, and passes from 100 m up, where the gate must carry the cast's error."""
+    d = DetectorConfig.model_validate({"pad_hint_ne_m": [0.0, 0.0]})
+    hint = PadHint.from_config(d)
+    assert (hint.radius_at(0.0), hint.radius_at(25.0), hint.radius_at(120.0)) == pytest.approx(
+        (15.0, 20.0, 39.0)
+    )
+    q = euler_to_quat(0.0, 0.0, math.radians(30))
+    for height, admitted in ((25.0, False), (100.0, True)):
+        pos = np.array([5.0, 12.0, -height])
+        roof = box_around((0.0, 30.0), pos, q)
+        assert hint.admits(roof, K, q, pos, height) is admitted
+        assert hint.admits(box_around((4.0, -6.0), pos, q), K, q, pos, height)  # off the survey, on the pad
+    fixed = PadHint(0.0, 0.0, 40.0, 0.0)
+    assert fixed.radius_at(0.0) == fixed.radius_at(120.0) == 40.0
+
+
 def test_a_frame_without_a_pose_is_not_gated():
     hint = PadHint(0.0, 0.0, 1.0)
     box = (0.0, 0.0, 10.0, 10.0)
@@ -62,13 +81,13 @@ def test_a_frame_without_a_pose_is_not_gated():
 def test_the_companion_is_not_told_unless_its_config_says_so():
     assert PadHint.from_config(load_companion_config().detector) is None
     d = DetectorConfig.model_validate({"pad_hint_ne_m": [12.5, -4.0], "pad_hint_radius_m": 30})
-    assert PadHint.from_config(d) == PadHint(12.5, -4.0, 30.0)
+    assert PadHint.from_config(d) == PadHint(12.5, -4.0, 30.0, 0.2)
 
 
 @pytest.mark.parametrize(
     "bad",
     [{"pad_hint_ne_m": [1.0]}, {"pad_hint_ne_m": [1.0, 2.0, 3.0]}, {"pad_hint_ne_m": "home"},
-     {"pad_hint_radius_m": 0.0}, {"pad_hint_radius_m": -5.0}],
+     {"pad_hint_radius_m": 0.0}, {"pad_hint_radius_m": -5.0}, {"pad_hint_radius_per_m": -0.1}],
 )  # fmt: skip
 def test_a_malformed_hint_is_refused_at_start_up(bad):
     with pytest.raises(ValidationError, match="pad_hint"):

@@ -291,7 +291,7 @@ def test_the_companion_view_with_a_pad_hint_only_takes_detections_away(tmp_path)
     assert main([*argv, "--report", str(plain)]) == 0
     assert main([*argv, "--pad-hint", "3,-4,40", "--report", str(hinted)]) == 0
     a, b = (json.loads(p.read_text()) for p in (plain, hinted))
-    assert b["pad_hint"] == [3.0, -4.0, 40.0] and b["hint_rejected"] >= 0
+    assert b["pad_hint"] == [3.0, -4.0, 40.0, 0.2] and b["hint_rejected"] >= 0
     for band in (*BANDS, "all"):
         x, y = a["sitl_frames"]["day"][band], b["sitl_frames"]["day"][band]
         assert y["false_per_frame"] <= x["false_per_frame"]
@@ -305,7 +305,8 @@ def test_the_companion_view_with_a_pad_hint_only_takes_detections_away(tmp_path)
         (["--companion-view", "--pad-hint", "0"], "--pad-hint: got '0'"),
         (["--companion-view", "--pad-hint", "0,0,-5"], "--pad-hint: got '0,0,-5'"),
         (["--companion-view", "--pad-hint", "north,0"], "--pad-hint: got 'north,0'"),
-        (["--pad-hint", "0,0"], "--pad-hint: got '0,0,40'.*with --companion-view"),
+        (["--companion-view", "--pad-hint", "0,0,10,-1"], "--pad-hint: got '0,0,10,-1'"),
+        (["--pad-hint", "0,0"], "--pad-hint: got '0,0,15,0.2'.*with --companion-view"),
     ],
 )
 def test_a_malformed_or_misplaced_pad_hint_is_refused(extra, match):
@@ -330,6 +331,30 @@ def test_merging_the_boxes_of_one_pad_takes_away_only_false_detections_on_it():
     assert r[True]["false_on_pad_per_frame"] < r[False]["false_on_pad_per_frame"]
     assert r[True]["false_per_frame"] < r[False]["false_per_frame"]
     assert r[True]["recall"] >= r[False]["recall"]
+
+
+def test_the_hint_gate_that_grows_with_height_drops_the_terminal_roof_and_keeps_the_pad():
+    """Low in the start box, with the pad mostly out of view, the detector boxes the vertiport terminal's
+    roof beside the pad (30 m east of it): a fixed 40 m gate (the survey's error at the top of the approach)
+    lets it through, the companion's gate (15 m + 0.2 m per metre of height) drops it; the pad is found
+    as often (town layout 7, 20-40 m, the shipped model, merged as the companion merges)."""
+    from companion.config import DetectorConfig as CompanionDetectorConfig
+    from companion.perception.loading import load_detector
+    from companion.perception.pad_hint import PadHint
+    from groundstation.perception.sitl_frames import companion_view, evaluate_on_sitl_frames
+
+    det = load_detector("models/helipad.pt")
+    grown = PadHint.from_config(CompanionDetectorConfig.model_validate({"pad_hint_ne_m": [0.0, 0.0]}))
+    views = {"fixed": companion_view(det, PadHint(0.0, 0.0, 40.0)), "grown": companion_view(det, grown)}
+    r = {
+        m: evaluate_on_sitl_frames(v, ["day"], 16, 0, ((20.0, 40.0),), world_seed=7, probe=False)["day"][
+            "all"
+        ]
+        for m, v in views.items()
+    }
+    assert views["grown"].hint_rejected > views["fixed"].hint_rejected
+    assert r["grown"]["false_per_frame"] < r["fixed"]["false_per_frame"]
+    assert r["grown"]["recall"] == r["fixed"]["recall"] > 0.9
 
 
 def test_no_merge_needs_the_companion_view():

@@ -21,6 +21,7 @@ detector:
   size_gate_ratio: 2.0
   pad_hint_ne_m: [0.0, 0.0]     # the landing site's survey (north, east in local NED, m), if known: detections
   pad_hint_radius_m: 40.0  # whose box centre casts farther than this from it are ignored (not the target)
+  pad_hint_radius_per_m: 0.0   # as flown: one radius at every height (the companion's gate grows since)
   integrate_frames: 5       # dark frames: detect on the median of the last 5, aligned on the ground (night rain)
 tracker:                   # SORT, paper values
   max_age: 10
