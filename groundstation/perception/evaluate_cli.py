@@ -109,7 +109,8 @@ def evaluate_sitl(
         gate = f", the companion's view (search step on {det.searched} of {det.frames} frames, size gate"
         if det.hint is not None:
             h = det.hint
-            gate += f", pad hint ({h.north_m:g}, {h.east_m:g}) m +- {h.radius_m:g} m: {det.hint_rejected} "
+            gate += f", pad hint ({h.north_m:g}, {h.east_m:g}) m +- {h.radius_m:g} m + {h.radius_per_m:g} m "
+            gate += f"per m of height: {det.hint_rejected} "
             gate += "detections ignored"
         gate += f", {det.merged} boxes merged into another of the same pad" if det.merge else ", no merging"
         gate += ")"

@@ -191,16 +191,17 @@ class CompanionView:
 
     def __init__(self, detector, search, below_px: float, hint=None, merge=None) -> None:
         self.detector, self.search, self.below_px, self.hint = detector, search, float(below_px), hint
-        self.merge = merge
+        from companion.config import DetectorConfig as CompanionDetectorConfig
+
+        d = CompanionDetectorConfig()  # the companion's size gate, read once rather than on every frame
+        self.merge, self.size_gate = merge, (d.pad_side_m, d.size_gate_ratio)
         self.searched = self.frames = self.hint_rejected = self.merged = 0
 
     def _gated(self, detector, image_bgr: np.ndarray, cam, pos_ned_m: np.ndarray, quat_wxyz):
-        from companion.config import DetectorConfig as CompanionDetectorConfig
         from companion.perception.gates import gate_detections
 
-        d = CompanionDetectorConfig()
         g = gate_detections(*_detect(detector, image_bgr), cam.pinhole, quat_wxyz, pos_ned_m,
-                            float(-pos_ned_m[2]), d.pad_side_m, d.size_gate_ratio, self.hint, self.merge)  # fmt: skip
+                            float(-pos_ned_m[2]), *self.size_gate, self.hint, self.merge)  # fmt: skip
         self.hint_rejected += g.hint_rejected
         self.merged += g.merged
         return g.boxes, g.scores
